@@ -1,0 +1,1 @@
+"""Built-in adapters: one module per algorithm, each with its parameters and named variants."""

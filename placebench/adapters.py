@@ -1,0 +1,123 @@
+"""The adapter interface: how an algorithm under test plugs into placebench.
+
+An adapter is a class with a name, a frozen dataclass of parameters and a table of named
+parameter sets (variants). Each variant name is a stable output name: it becomes the
+Snakemake wildcard and the file name of the adapter's results.
+
+Two kinds exist:
+
+- :class:`Matcher` turns a database and a query image set into one match per query.
+- :class:`DistanceAdapter` (a single-image method) gives a distance between every database and
+  every query image; its matches are the nearest database image, its score the distance.
+  Any distance adapter can run under the sequence search as ``seq(<variant>)``.
+
+Images are always grey ``uint8`` arrays of shape ``(N, H, W)``; adapters never modify them.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Matches:
+    """One match per query.
+
+    Attributes
+    ----------
+    matched_db_index : ndarray of int64, shape (m,)
+        0-based database position matched to each query, ``-1`` where the adapter makes no match.
+    score : ndarray of float64, shape (m,)
+        Confidence of each match, **lower is more confident** (a distance or a uniqueness
+        ratio); NaN where there is no match. Sweeping a threshold on it gives the
+        precision-recall curve.
+    """
+
+    matched_db_index: np.ndarray
+    score: np.ndarray
+
+    def __post_init__(self) -> None:
+        if self.matched_db_index.shape != self.score.shape or self.score.ndim != 1:
+            raise ValueError("matched_db_index and score must be 1-D arrays of equal length")
+        unmatched = self.matched_db_index < 0
+        if not np.all(np.isnan(self.score[unmatched])):
+            raise ValueError("unmatched queries (index -1) must have a NaN score")
+
+    def __len__(self) -> int:
+        return len(self.score)
+
+
+class Matcher(abc.ABC):
+    """An algorithm that matches every query image to one database image (or to none)."""
+
+    #: Registry name of the algorithm, e.g. ``"seqslam"``.
+    name: ClassVar[str]
+    #: A frozen dataclass holding every parameter with its default.
+    Params: ClassVar[type]
+    #: Named parameter sets: variant name -> overrides of ``Params``. The variant whose name is
+    #: ``name`` must exist and use the defaults.
+    variants: ClassVar[dict[str, dict[str, Any]]]
+    #: Human-readable label for reports.
+    label: ClassVar[str]
+
+    def __init__(self, params: Any = None, /, **overrides: Any) -> None:
+        base = params if params is not None else self.Params()
+        if not isinstance(base, self.Params):
+            raise TypeError(f"{type(self).__name__} expects {self.Params.__name__}, got {type(base).__name__}")
+        self.params = dataclasses.replace(base, **overrides)
+
+    @abc.abstractmethod
+    def match(self, db: np.ndarray, query: np.ndarray) -> Matches:
+        """Match each query image to the database.
+
+        Parameters
+        ----------
+        db : ndarray of uint8, shape (n, H, W)
+        query : ndarray of uint8, shape (m, H, W)
+
+        Returns
+        -------
+        Matches with m entries.
+        """
+
+    def describe(self) -> dict[str, Any]:
+        """Parameters as a plain dict, for provenance."""
+        return dataclasses.asdict(self.params)
+
+
+class DistanceAdapter(Matcher):
+    """A single-image method: a distance between every database image and every query image."""
+
+    @abc.abstractmethod
+    def distance_matrix(self, db: np.ndarray, query: np.ndarray) -> np.ndarray:
+        """Distances, lower is more similar.
+
+        Parameters
+        ----------
+        db : ndarray of uint8, shape (n, H, W)
+        query : ndarray of uint8, shape (m, H, W)
+
+        Returns
+        -------
+        ndarray of float32, shape (n, m): rows are database images, columns query images.
+        """
+
+    def match(self, db: np.ndarray, query: np.ndarray) -> Matches:
+        return nearest_matches(self.distance_matrix(db, query))
+
+
+def nearest_matches(distances: np.ndarray) -> Matches:
+    """Best database row per query column; the score is that distance (ties take the first row).
+
+    Parameters
+    ----------
+    distances : ndarray, shape (n, m), rows database, columns query.
+    """
+    best = np.argmin(distances, axis=0).astype(np.int64)
+    score = distances[best, np.arange(distances.shape[1])].astype(np.float64)
+    return Matches(matched_db_index=best, score=score)

@@ -1,0 +1,135 @@
+"""The frame table: one traversal stored once, as Parquet.
+
+Columns:
+
+- ``frame_index`` (int64): position of the frame in the traversal's own numbering
+  (for a video, the index of the extracted frame; for an image folder, the number in the file name).
+- ``timestamp_s`` (float64): time of the frame in seconds from the start of the traversal
+  (NaN where unknown, e.g. an image folder without timestamps).
+- ``source_sha256`` (string): SHA-256 of the source file the frame came from.
+- ``pixels`` (fixed-size binary of ``height * width`` bytes): the grey image, row-major, uint8.
+
+Schema metadata under the key ``placebench`` (JSON) holds ``width``, ``height`` and the
+``recipe`` that produced the table (source path, extraction options).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from placebench.atomic import atomic_path
+from placebench.errors import InputError
+
+METADATA_KEY = b"placebench"
+
+
+@dataclass(frozen=True)
+class FrameTable:
+    """Frames of one traversal.
+
+    Attributes
+    ----------
+    images : ndarray of uint8, shape (N, H, W)
+    frame_index : ndarray of int64, shape (N,)
+    timestamp_s : ndarray of float64, shape (N,)
+    source_sha256 : ndarray of str, shape (N,)
+    recipe : dict describing how the table was produced.
+    """
+
+    images: np.ndarray
+    frame_index: np.ndarray
+    timestamp_s: np.ndarray
+    source_sha256: np.ndarray
+    recipe: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = len(self.images)
+        if self.images.ndim != 3 or self.images.dtype != np.uint8:
+            raise ValueError("images must be uint8 of shape (N, H, W)")
+        for name in ("frame_index", "timestamp_s", "source_sha256"):
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"{name} has {len(getattr(self, name))} entries for {n} images")
+
+    def __len__(self) -> int:
+        return len(self.images)
+
+    @property
+    def height(self) -> int:
+        return int(self.images.shape[1])
+
+    @property
+    def width(self) -> int:
+        return int(self.images.shape[2])
+
+    def select(self, positions: np.ndarray) -> "FrameTable":
+        """Return a new table with the rows at ``positions`` (0-based)."""
+        positions = np.asarray(positions, dtype=np.int64)
+        return FrameTable(
+            images=self.images[positions],
+            frame_index=self.frame_index[positions],
+            timestamp_s=self.timestamp_s[positions],
+            source_sha256=self.source_sha256[positions],
+            recipe=dict(self.recipe),
+        )
+
+
+def sha256_file(path: str | Path, chunk: int = 1 << 20) -> str:
+    """SHA-256 hex digest of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        while block := handle.read(chunk):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def write_frame_table(table: FrameTable, path: str | Path) -> None:
+    """Write ``table`` to ``path`` (Parquet) atomically."""
+    n, h, w = table.images.shape
+    pixels = pa.FixedSizeBinaryArray.from_buffers(
+        pa.binary(h * w), n, [None, pa.py_buffer(np.ascontiguousarray(table.images).tobytes())]
+    )
+    arrow = pa.table(
+        {
+            "frame_index": pa.array(table.frame_index, pa.int64()),
+            "timestamp_s": pa.array(table.timestamp_s, pa.float64()),
+            "source_sha256": pa.array([str(s) for s in table.source_sha256], pa.string()),
+            "pixels": pixels,
+        }
+    )
+    meta = {"width": w, "height": h, "recipe": table.recipe}
+    arrow = arrow.replace_schema_metadata({METADATA_KEY: json.dumps(meta, sort_keys=True).encode()})
+    with atomic_path(path) as tmp:
+        pq.write_table(arrow, tmp, compression="zstd")
+
+
+def read_frame_table(path: str | Path) -> FrameTable:
+    """Read a frame table written by :func:`write_frame_table`."""
+    path = Path(path)
+    try:
+        arrow = pq.read_table(path)
+    except (OSError, pa.ArrowInvalid) as exc:
+        raise InputError(path, f"not a readable frame table ({exc})") from exc
+    raw_meta = (arrow.schema.metadata or {}).get(METADATA_KEY)
+    if raw_meta is None:
+        raise InputError(path, "Parquet file has no placebench frame-table metadata")
+    meta = json.loads(raw_meta)
+    h, w = int(meta["height"]), int(meta["width"])
+    column = arrow.column("pixels").combine_chunks()
+    n = len(column)
+    buffer = column.buffers()[1]
+    images = np.frombuffer(buffer, dtype=np.uint8, count=n * h * w, offset=column.offset * h * w)
+    return FrameTable(
+        images=images.reshape(n, h, w).copy(),
+        frame_index=arrow.column("frame_index").to_numpy().astype(np.int64),
+        timestamp_s=arrow.column("timestamp_s").to_numpy().astype(np.float64),
+        source_sha256=np.asarray(arrow.column("source_sha256").to_pylist(), dtype=object),
+        recipe=meta.get("recipe", {}),
+    )
