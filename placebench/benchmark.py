@@ -1,0 +1,186 @@
+"""Benchmark definitions: YAML files in ``benchmarks/`` naming traversals, ground truth, protocols
+and adapters. Loading validates the file against ``schemas/benchmark.schema.yaml`` and checks
+every cross-reference (traversals named by protocols, adapters known to the registry).
+
+A *case* is one evaluation unit: a protocol applied to one database/query pair, named
+``{protocol}/{pair}``; season pairs are named ``{db}-{query}``, alternate-frame splits
+``{traversal}-o{num}of{den}``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import yaml
+
+from placebench.errors import InputError
+from placebench.registry import UnknownAdapterError, make_adapter, output_name
+
+
+def _schema() -> dict:
+    text = resources.files("placebench").joinpath("schemas/benchmark.schema.yaml").read_text()
+    return yaml.safe_load(text)
+
+
+@dataclass(frozen=True)
+class Case:
+    """One evaluation unit of a benchmark."""
+
+    protocol: str
+    pair: str
+    kind: str
+    db_traversal: str
+    query_traversal: str
+    rate: str
+    """Frame rate of the frames used, as a file-name token: ``1fps``, ``12fps``..."""
+    offset: Fraction | None = None
+    step_s: float | None = None
+    tolerance_frames: int | None = None
+
+
+@dataclass(frozen=True)
+class Benchmark:
+    name: str
+    title: str
+    description: str
+    dataset: str
+    traversals: dict[str, dict[str, Any]]
+    frames: dict[str, Any]
+    ground_truth: dict[str, Any]
+    protocols: dict[str, dict[str, Any]]
+    adapters: tuple[str, ...]
+    source: Path
+
+    @property
+    def adapter_outputs(self) -> tuple[str, ...]:
+        """Stable output names of the adapters, in definition order."""
+        return tuple(output_name(spec) for spec in self.adapters)
+
+    def cases(self) -> list[Case]:
+        """Every case of every protocol, in definition order."""
+        found: list[Case] = []
+        base_rate = rate_token(self.frames["fps"])
+        for protocol, spec in self.protocols.items():
+            if spec["kind"] == "season_pairs":
+                for db, query in spec["pairs"]:
+                    found.append(Case(protocol, f"{db}-{query}", "season_pairs", db, query, base_rate))
+            else:
+                for text in spec["offsets"]:
+                    offset = Fraction(text)
+                    found.append(
+                        Case(
+                            protocol,
+                            f"{spec['traversal']}-o{offset.numerator}of{offset.denominator}",
+                            "alternate_split",
+                            spec["traversal"],
+                            spec["traversal"],
+                            rate_token(spec["fps"]),
+                            offset=offset,
+                            step_s=float(spec["step_s"]),
+                            tolerance_frames=int(spec.get("tolerance_frames", 0)),
+                        )
+                    )
+        return found
+
+    def case(self, protocol: str, pair: str) -> Case:
+        for candidate in self.cases():
+            if candidate.protocol == protocol and candidate.pair == pair:
+                return candidate
+        raise KeyError(f"benchmark {self.name!r} has no case {protocol}/{pair}")
+
+    def ranked_protocol(self) -> str:
+        """The protocol whose full-view results rank the leaderboard: the first season-pair protocol marked
+        ``ranked`` (default: the first season-pair protocol, else the first protocol)."""
+        season = [name for name, spec in self.protocols.items() if spec["kind"] == "season_pairs"]
+        marked = [name for name in season if self.protocols[name].get("ranked")]
+        return (marked or season or list(self.protocols))[0]
+
+    def frame_rates(self, traversal: str) -> list[str]:
+        """File-name rate tokens at which ``traversal``'s frames are needed."""
+        rates = {case.rate for case in self.cases() if traversal in (case.db_traversal, case.query_traversal)}
+        return sorted(rates)
+
+
+def rate_token(fps: float) -> str:
+    """``1`` -> ``1fps``, ``12.5`` -> ``12.5fps``."""
+    value = float(fps)
+    return f"{int(value)}fps" if value.is_integer() else f"{value:g}fps"
+
+
+def fps_of(rate: str) -> float:
+    """Inverse of :func:`rate_token`."""
+    return float(rate.removesuffix("fps"))
+
+
+def load_benchmark(path: str | Path) -> Benchmark:
+    """Read and validate a benchmark definition.
+
+    Raises
+    ------
+    InputError
+        naming the file, for a schema violation, an unknown traversal or an unknown adapter.
+    """
+    path = Path(path)
+    try:
+        raw = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except FileNotFoundError as exc:
+        raise InputError(path, "benchmark definition not found") from exc
+    except yaml.YAMLError as exc:
+        raise InputError(path, f"not valid YAML ({exc})") from exc
+    try:
+        jsonschema.validate(raw, _schema())
+    except jsonschema.ValidationError as exc:
+        where = "/".join(str(p) for p in exc.absolute_path) or "(top level)"
+        raise InputError(path, f"invalid benchmark definition at {where}: {exc.message}") from exc
+    frames = {"fps": 1, "width": 64, "height": 32, **raw.get("frames", {})}
+    ground_truth = {"max_gap_s": 3, **raw["ground_truth"]}
+    bench = Benchmark(
+        name=raw["name"],
+        title=raw["title"],
+        description=raw.get("description", ""),
+        dataset=raw["dataset"],
+        traversals=raw["traversals"],
+        frames=frames,
+        ground_truth=ground_truth,
+        protocols=raw["protocols"],
+        adapters=tuple(raw["adapters"]),
+        source=path,
+    )
+    _check_references(bench)
+    return bench
+
+
+def _check_references(bench: Benchmark) -> None:
+    path = bench.source
+    gt = bench.ground_truth
+    if gt["kind"] == "position":
+        if "radius_m" not in gt:
+            raise InputError(path, "ground_truth of kind 'position' needs radius_m")
+        no_gps = [name for name, spec in bench.traversals.items() if "gps" not in spec]
+        if no_gps:
+            raise InputError(path, f"position ground truth needs a gps log for traversal(s) {', '.join(no_gps)}")
+    if gt["kind"] == "frame_sync" and "tolerance_frames" not in gt:
+        raise InputError(path, "ground_truth of kind 'frame_sync' needs tolerance_frames")
+    for case in bench.cases():
+        for traversal in (case.db_traversal, case.query_traversal):
+            if traversal not in bench.traversals:
+                raise InputError(
+                    path,
+                    f"protocol {case.protocol!r} names unknown traversal {traversal!r}; "
+                    f"defined: {', '.join(bench.traversals)}",
+                )
+        if case.kind == "alternate_split" and "video" not in bench.traversals[case.db_traversal]:
+            raise InputError(path, f"protocol {case.protocol!r}: the alternate-frame split needs a video traversal")
+    for spec in bench.adapters:
+        try:
+            make_adapter(spec)
+        except UnknownAdapterError as exc:
+            raise InputError(path, str(exc)) from exc
+    names = [output_name(spec) for spec in bench.adapters]
+    if len(set(names)) != len(names):
+        raise InputError(path, "adapters lists the same adapter twice")

@@ -1,0 +1,198 @@
+"""The functions the Snakemake rules call: one function per rule, files in, files out.
+
+Every function writes its outputs atomically and raises :class:`~placebench.errors.InputError`
+on bad input, so a failed job leaves no output behind.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from placebench import metrics
+from placebench.adapters import Matches
+from placebench.atomic import atomic_path
+from placebench.benchmark import Benchmark, Case, fps_of
+from placebench.cases import CaseData, alternate_split_positions, frames_of_fraction, read_case, write_case
+from placebench.errors import InputError
+from placebench.frametable import read_frame_table, write_frame_table
+from placebench.groundtruth import GroundTruth, by_frame_sync, by_position
+from placebench.registry import make_adapter
+from placebench.views import apply_view
+
+TABLE_META = b"placebench"
+
+
+def write_table(frame: pd.DataFrame, path: str | Path, *, metadata: dict | None = None) -> None:
+    """Write a DataFrame as Parquet (and keep the index out), atomically, with JSON metadata."""
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    schema_meta = {k: v for k, v in (table.schema.metadata or {}).items() if k != b"pandas"}
+    if metadata is not None:
+        schema_meta[TABLE_META] = json.dumps(metadata, sort_keys=True).encode()
+    table = table.replace_schema_metadata(schema_meta)
+    with atomic_path(path) as tmp:
+        pq.write_table(table, tmp, compression="zstd")
+
+
+def read_table_metadata(path: str | Path) -> dict:
+    meta = pq.read_schema(path).metadata or {}
+    return json.loads(meta[TABLE_META]) if TABLE_META in meta else {}
+
+
+# -- frames --------------------------------------------------------------------------------------
+
+
+def extract_traversal(bench: Benchmark, traversal: str, rate: str, *, data_dir: str | Path, out: str | Path) -> None:
+    """Frames of one traversal at ``rate`` (e.g. ``1fps``), as a frame table."""
+    spec = bench.traversals[traversal]
+    size = (bench.frames["width"], bench.frames["height"])
+    if "video" in spec:
+        from placebench.frames import extract_frames
+
+        table = extract_frames(Path(data_dir) / spec["video"], fps=fps_of(rate), size=size, progress=True)
+    else:
+        from placebench.images import read_image_folder
+
+        table = read_image_folder(Path(data_dir) / spec["images"], size=size)
+    write_frame_table(table, out)
+
+
+def frame_positions(frames: str | Path, gps: str | Path, *, clock_at_video_start_s: float, max_gap_s: float,
+                    out: str | Path) -> None:
+    """Latitude and longitude of every frame, interpolated from the GPS log (NaN in gaps)."""
+    from placebench.gps import interpolate_positions, read_gps_log
+
+    table = read_frame_table(frames)
+    log = read_gps_log(gps)
+    positions = interpolate_positions(log, table.timestamp_s + clock_at_video_start_s, max_gap_s=max_gap_s)
+    frame = pd.DataFrame(
+        {
+            "frame_index": table.frame_index,
+            "timestamp_s": table.timestamp_s,
+            "lat_deg": np.asarray(positions.lat_deg, dtype=np.float64),
+            "lon_deg": np.asarray(positions.lon_deg, dtype=np.float64),
+        }
+    )
+    meta = {"gps": str(gps), "max_gap_s": max_gap_s, "gps_counts": dict(log.counts),
+            "frames_without_position": int(frame["lat_deg"].isna().sum())}
+    write_table(frame, out, metadata=meta)
+
+
+# -- cases ---------------------------------------------------------------------------------------
+
+
+def build_case(bench: Benchmark, case: Case, *, db_frames: str | Path, query_frames: str | Path,
+               db_positions: str | Path | None, query_positions: str | Path | None,
+               out_db: str | Path, out_query: str | Path, out_gt: str | Path) -> None:
+    """Materialise one case: database and query frames and the ground truth between them."""
+    if case.kind == "alternate_split":
+        data = _alternate_case(case, read_frame_table(db_frames), source=bench.source)
+    else:
+        db, query = read_frame_table(db_frames), read_frame_table(query_frames)
+        for table, path in ((db, db_frames), (query, query_frames)):
+            if len(table) == 0:
+                raise InputError(path, "traversal has no frames")
+        data = CaseData(db, query, _pair_ground_truth(bench, db, query, db_positions, query_positions))
+    write_case(data, db=out_db, query=out_query, gt=out_gt)
+
+
+def _alternate_case(case: Case, table, *, source) -> CaseData:
+    fps = fps_of(case.rate)
+    step = int(round(case.step_s * fps))
+    offset = frames_of_fraction(step, case.offset, source=source)
+    db_pos, query_pos = alternate_split_positions(len(table), step=step, offset=offset)
+    if len(db_pos) == 0:
+        raise InputError(source, f"traversal {case.db_traversal!r} is too short for a {step}-frame step")
+    k = np.arange(len(db_pos), dtype=np.int64)
+    gt = by_frame_sync(k, k, tolerance_frames=case.tolerance_frames)
+    gt = GroundTruth(
+        n_db=gt.n_db, n_query=gt.n_query, query_pos=gt.query_pos, db_pos=gt.db_pos, kind="alternate_split",
+        tolerance={"same_k_within": case.tolerance_frames, "step_frames": step, "offset_frames": offset,
+                   "fps": fps},
+    )
+    return CaseData(table.select(db_pos), table.select(query_pos), gt)
+
+
+def _pair_ground_truth(bench, db, query, db_positions, query_positions) -> GroundTruth:
+    spec = bench.ground_truth
+    if spec["kind"] == "frame_sync":
+        return by_frame_sync(db.frame_index, query.frame_index, tolerance_frames=int(spec["tolerance_frames"]))
+    from placebench.gps import project_to_metres
+
+    db_pos = pd.read_parquet(db_positions)
+    query_pos = pd.read_parquet(query_positions)
+    origin = _first_valid(db_pos)
+    db_xy = project_to_metres(db_pos["lat_deg"].to_numpy(), db_pos["lon_deg"].to_numpy(), origin=origin)
+    query_xy = project_to_metres(query_pos["lat_deg"].to_numpy(), query_pos["lon_deg"].to_numpy(), origin=origin)
+    return by_position(db_xy, query_xy, radius_m=float(spec["radius_m"]))
+
+
+def _first_valid(positions: pd.DataFrame) -> tuple[float, float]:
+    valid = positions.dropna(subset=["lat_deg", "lon_deg"])
+    if valid.empty:
+        raise InputError("positions", "no frame of the database traversal has a GPS position")
+    return float(valid["lat_deg"].iloc[0]), float(valid["lon_deg"].iloc[0])
+
+
+# -- adapters ------------------------------------------------------------------------------------
+
+
+def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: dict[str, str | Path]) -> None:
+    """Run one adapter on a case, once per view; ``views`` maps view name -> output path."""
+    adapter = make_adapter(adapter_spec)
+    db_table, query_table = read_frame_table(db), read_frame_table(query)
+    for view_name, out in views.items():
+        db_images, query_images = apply_view(db_table.images, query_table.images, view_name)
+        matches = adapter.match(db_images, query_images)
+        frame = pd.DataFrame(
+            {
+                "query_index": np.arange(len(matches), dtype=np.int64),
+                "matched_db_index": matches.matched_db_index.astype(np.int64),
+                "score": matches.score.astype(np.float64),
+            }
+        )
+        meta = {"adapter": adapter_spec, "label": adapter.label, "parameters": adapter.describe(), "view": view_name}
+        write_table(frame, out, metadata=meta)
+
+
+def read_matches(path: str | Path) -> Matches:
+    frame = pd.read_parquet(path)
+    return Matches(frame["matched_db_index"].to_numpy(np.int64), frame["score"].to_numpy(np.float64))
+
+
+# -- evaluation ----------------------------------------------------------------------------------
+
+
+def evaluate(gt: str | Path, *, matches: dict[str, str | Path], out_metrics: str | Path, out_curves: str | Path,
+             labels: dict[str, str]) -> None:
+    """Metrics of one adapter on one case for every view (``matches``: view -> matches file)."""
+    from placebench.groundtruth import read_ground_truth
+
+    truth = read_ground_truth(gt)
+    rows, curves = [], []
+    for view_name, path in matches.items():
+        found = read_matches(path)
+        if len(found) != truth.n_query:
+            raise InputError(path, f"has {len(found)} queries, the ground truth {gt} has {truth.n_query}")
+        rows.append({**labels, "view": view_name, **metrics.summarise(found, truth)})
+        curve = metrics.pr_curve(found, truth)
+        curves.append(pd.DataFrame({**labels, "view": view_name, "threshold": curve.threshold,
+                                    "precision": curve.precision, "recall": curve.recall}))
+    write_table(pd.DataFrame(rows), out_metrics, metadata={"ground_truth": truth.kind, "tolerance": truth.tolerance})
+    write_table(pd.concat(curves, ignore_index=True), out_curves)
+
+
+def collect(parts: list[str | Path], *, out_parquet: str | Path, out_csv: str | Path) -> None:
+    """Concatenate per-case tables in a fixed order (sorted by their key columns)."""
+    frames = [pd.read_parquet(path) for path in parts]
+    table = pd.concat(frames, ignore_index=True)
+    keys = [c for c in ("benchmark", "protocol", "pair", "adapter", "view", "threshold") if c in table.columns]
+    table = table.sort_values(keys, kind="stable").reset_index(drop=True)
+    write_table(table, out_parquet)
+    with atomic_path(out_csv) as tmp:
+        table.to_csv(tmp, index=False, float_format="%.6g")

@@ -1,0 +1,79 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+title: placebench benchmark definition
+description: One benchmark = traversals of a dataset, how ground truth is built, protocols and adapters.
+type: object
+additionalProperties: false
+required: [name, title, dataset, traversals, ground_truth, protocols, adapters]
+properties:
+  name: {type: string, pattern: "^[a-z0-9][a-z0-9-]*$"}
+  title: {type: string}
+  description: {type: string}
+  dataset:
+    description: key of config `data` that holds the dataset's local folder
+    type: string
+  traversals:
+    type: object
+    minProperties: 1
+    propertyNames: {pattern: "^[a-z0-9][a-z0-9_]*$"}
+    additionalProperties:
+      type: object
+      additionalProperties: false
+      oneOf:
+        - required: [video]
+        - required: [images]
+      properties:
+        video: {type: string, description: video file, relative to the dataset folder}
+        images: {type: string, description: image folder, relative to the dataset folder}
+        gps: {type: string, description: GPS log (NRK format), relative to the dataset folder}
+        gps_clock_at_video_start_s:
+          type: number
+          description: GPS time of day (seconds since midnight) at the video's t = 0
+  frames:
+    type: object
+    additionalProperties: false
+    properties:
+      fps: {type: number, exclusiveMinimum: 0, default: 1}
+      width: {type: integer, minimum: 8, default: 64}
+      height: {type: integer, minimum: 8, default: 32}
+  ground_truth:
+    type: object
+    additionalProperties: false
+    required: [kind]
+    properties:
+      kind: {enum: [position, frame_sync]}
+      radius_m: {type: number, exclusiveMinimum: 0}
+      max_gap_s: {type: number, exclusiveMinimum: 0, default: 3}
+      tolerance_frames: {type: integer, minimum: 0}
+  protocols:
+    type: object
+    minProperties: 1
+    propertyNames: {pattern: "^[a-z0-9][a-z0-9-]*$"}
+    additionalProperties:
+      type: object
+      required: [kind]
+      oneOf:
+        - properties:
+            kind: {const: season_pairs}
+            pairs:
+              type: array
+              minItems: 1
+              items: {type: array, minItems: 2, maxItems: 2, items: {type: string}}
+            ranked: {type: boolean}
+          required: [kind, pairs]
+          additionalProperties: false
+        - properties:
+            kind: {const: alternate_split}
+            traversal: {type: string}
+            fps: {type: number, exclusiveMinimum: 0}
+            step_s: {type: number, exclusiveMinimum: 0}
+            offsets:
+              type: array
+              minItems: 1
+              items: {type: string, pattern: "^[0-9]+/[0-9]+$"}
+            tolerance_frames: {type: integer, minimum: 0}
+          required: [kind, traversal, fps, step_s, offsets]
+          additionalProperties: false
+  adapters:
+    type: array
+    minItems: 1
+    items: {type: string}

@@ -1,0 +1,71 @@
+"""Glue between the Snakemake rules and the library: dataset checks, the embedded dataset,
+the collected tables and the report with its provenance."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from placebench.benchmark import Benchmark
+from placebench.frametable import read_frame_table
+from placebench.pipeline import collect
+from placebench.provenance import git_commit, package_versions
+from placebench.registry import make_adapter, output_name
+
+
+def dataset_available(bench: Benchmark, data: dict[str, str | None], *, generated: dict[str, str]) -> str | None:
+    """None if ``bench``'s dataset can be used, else a one-line reason to skip it.
+
+    A dataset in ``generated`` is produced by the workflow itself and is always available.
+    """
+    if bench.dataset in generated:
+        return None
+    folder = data.get(bench.dataset)
+    if not folder:
+        return f"dataset {bench.dataset!r} is not configured (set data.{bench.dataset} in the config)"
+    if not Path(folder).is_dir():
+        return f"dataset folder {folder} for {bench.dataset!r} does not exist"
+    return None
+
+
+def generate_embedded(out_dir: str | Path, *, seed: int, duration_s: float | None = None) -> None:
+    """Render the embedded default dataset into ``out_dir``."""
+    from placebench.synth import generate_embedded_dataset
+
+    options = {} if duration_s is None else {"duration_s": duration_s}
+    generate_embedded_dataset(out_dir, seed=seed, **options)
+
+
+def adapter_label(spec: str) -> str:
+    return make_adapter(spec).label
+
+
+def collect_tables(metrics: list[str], curves: list[str], *, out) -> None:
+    """The benchmark's metrics and curves tables, each as Parquet and CSV."""
+    collect(metrics, out_parquet=out.metrics, out_csv=out.metrics_csv)
+    collect(curves, out_parquet=out.curves, out_csv=out.curves_csv)
+
+
+def make_report(bench: Benchmark, *, metrics: str, curves: str, frames: list[str], out_dir: str | Path) -> None:
+    """Render the benchmark's report with its provenance."""
+    from placebench.report import render_report
+
+    inputs = {}
+    for path in frames:
+        table = read_frame_table(path)
+        sources = sorted(set(table.source_sha256))
+        digest = sources[0] if len(sources) == 1 else f"{len(sources)} files, first {sources[0]}"
+        inputs[str(table.recipe.get("source", path))] = digest
+    provenance = {
+        "benchmark": bench.name,
+        "definition": str(bench.source),
+        "adapters": {output_name(spec): make_adapter(spec).describe() for spec in bench.adapters},
+        "frames": bench.frames,
+        "ground_truth": bench.ground_truth,
+        "protocols": bench.protocols,
+        "inputs": inputs,
+        "packages": package_versions(),
+        "git_commit": git_commit(),
+    }
+    render_report(bench, pd.read_parquet(metrics), pd.read_parquet(curves), provenance=provenance, out_dir=out_dir)

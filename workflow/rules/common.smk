@@ -1,0 +1,128 @@
+# Configuration, benchmark definitions and the helper functions the rules use.
+import re
+from pathlib import Path
+
+from snakemake.utils import validate
+
+from placebench.benchmark import load_benchmark
+from placebench.pipeline import build_case, collect, evaluate, extract_traversal, frame_positions, run_adapter
+from placebench.views import VIEWS
+from placebench.workflow import adapter_label, collect_tables, dataset_available, generate_embedded, make_report
+
+
+validate(config, schema="../schemas/config.schema.yaml")
+
+EMBEDDED_DIR = config["data"].get("embedded") or "resources/embedded"
+REPORTS = config.get("reports", "reports")
+
+BENCHMARKS = {}
+for definition in config["benchmarks"]:
+    bench = load_benchmark(definition)
+    reason = dataset_available(bench, config["data"], generated={"embedded": EMBEDDED_DIR})
+    if reason:
+        print(f"placebench: skipping benchmark {bench.name!r}: {reason}")
+        continue
+    BENCHMARKS[bench.name] = bench
+
+
+def _alternatives(names):
+    return "|".join(re.escape(n) for n in sorted(set(names))) or "(?!)"
+
+
+wildcard_constraints:
+    benchmark=_alternatives(BENCHMARKS),
+    protocol=_alternatives(p for b in BENCHMARKS.values() for p in b.protocols),
+    pair=_alternatives(c.pair for b in BENCHMARKS.values() for c in b.cases()),
+    adapter=_alternatives(a for b in BENCHMARKS.values() for a in b.adapter_outputs),
+    traversal=_alternatives(t for b in BENCHMARKS.values() for t in b.traversals),
+    rate=r"[0-9.]+fps",
+    view=_alternatives(VIEWS),
+
+
+def data_dir(bench):
+    return Path(config["data"][bench.dataset])
+
+
+def all_reports():
+    return expand(f"{REPORTS}/{{benchmark}}/report.{{ext}}", benchmark=sorted(BENCHMARKS), ext=["md", "html"])
+
+
+def traversal_source(wildcards):
+    bench = BENCHMARKS[wildcards.benchmark]
+    spec = bench.traversals[wildcards.traversal]
+    return str(data_dir(bench) / (spec.get("video") or spec["images"]))
+
+
+def traversal_gps(wildcards):
+    bench = BENCHMARKS[wildcards.benchmark]
+    return str(data_dir(bench) / bench.traversals[wildcards.traversal]["gps"])
+
+
+def gps_clock(wildcards):
+    spec = BENCHMARKS[wildcards.benchmark].traversals[wildcards.traversal]
+    return spec.get("gps_clock_at_video_start_s", 0.0)
+
+
+def gps_max_gap(wildcards):
+    return BENCHMARKS[wildcards.benchmark].ground_truth["max_gap_s"]
+
+
+def case_inputs(wildcards):
+    bench = BENCHMARKS[wildcards.benchmark]
+    case = bench.case(wildcards.protocol, wildcards.pair)
+    base = f"results/{{kind}}/{bench.name}/{{traversal}}/{case.rate}.parquet"
+    inputs = {
+        "db_frames": base.format(kind="frames", traversal=case.db_traversal),
+        "query_frames": base.format(kind="frames", traversal=case.query_traversal),
+    }
+    if case.kind == "season_pairs" and bench.ground_truth["kind"] == "position":
+        inputs["db_positions"] = base.format(kind="positions", traversal=case.db_traversal)
+        inputs["query_positions"] = base.format(kind="positions", traversal=case.query_traversal)
+    return inputs
+
+
+def adapter_spec(wildcards):
+    bench = BENCHMARKS[wildcards.benchmark]
+    return dict(zip(bench.adapter_outputs, bench.adapters))[wildcards.adapter]
+
+
+def benchmark_parts(wildcards, kind):
+    bench = BENCHMARKS[wildcards.benchmark]
+    return [
+        f"results/metrics/{bench.name}/{case.protocol}/{case.pair}/{adapter}.{kind}.parquet"
+        for case in bench.cases()
+        for adapter in bench.adapter_outputs
+    ]
+
+
+def metric_parts(wildcards):
+    return benchmark_parts(wildcards, "metrics")
+
+
+def curve_parts(wildcards):
+    return benchmark_parts(wildcards, "curves")
+
+
+def report_inputs(wildcards):
+    bench = BENCHMARKS[wildcards.benchmark]
+    frames = [
+        f"results/frames/{bench.name}/{traversal}/{rate}.parquet"
+        for traversal in bench.traversals
+        for rate in bench.frame_rates(traversal)
+    ]
+    return {
+        "metrics": f"results/tables/{bench.name}/metrics.parquet",
+        "curves": f"results/tables/{bench.name}/curves.parquet",
+        "frames": frames,
+    }
+
+
+def evaluation_labels(wildcards):
+    bench = BENCHMARKS[wildcards.benchmark]
+    return {
+        "benchmark": bench.name,
+        "protocol": wildcards.protocol,
+        "pair": wildcards.pair,
+        "adapter": wildcards.adapter,
+        "label": adapter_label(adapter_spec(wildcards)),
+    }

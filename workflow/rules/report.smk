@@ -1,0 +1,21 @@
+# The comparison report of each benchmark: leaderboard, viewpoint test, figures and provenance.
+
+
+rule report:
+    input:
+        unpack(report_inputs),
+    output:
+        md=f"{REPORTS}/{{benchmark}}/report.md",
+        html=f"{REPORTS}/{{benchmark}}/report.html",
+        leaderboard=f"{REPORTS}/{{benchmark}}/leaderboard.csv",
+        crop_shift=f"{REPORTS}/{{benchmark}}/crop_shift.csv",
+        provenance=f"{REPORTS}/{{benchmark}}/provenance.json",
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    log:
+        "logs/reports/{benchmark}.log",
+    run:
+        make_report(BENCHMARKS[wildcards.benchmark], metrics=input.metrics, curves=input.curves,
+                    frames=input.frames, out_dir=Path(output.md).parent)
