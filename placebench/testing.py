@@ -1,0 +1,88 @@
+"""The adapter contract kit: checks that any adapter, ours or a third party's, honours the interface.
+
+Use it from a test suite::
+
+    from placebench.testing import check_adapter
+    def test_my_adapter():
+        check_adapter(MyAdapter)
+
+Each check raises ``AssertionError`` with a message saying what is wrong.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+
+import numpy as np
+
+from placebench.adapters import DistanceAdapter, Matcher, Matches
+
+SIZES = ((32, 64), (32, 48))
+
+
+def synthetic_route(n: int, *, height: int = 32, width: int = 64, seed: int = 0) -> np.ndarray:
+    """A smooth random "route": n distinct, slowly changing grey images, uint8 (n, height, width)."""
+    rng = np.random.default_rng(seed)
+    strip = rng.integers(0, 256, size=(height, width + 4 * n), dtype=np.int64)
+    strip = (strip + np.roll(strip, 1, axis=1) + np.roll(strip, 1, axis=0)) // 3
+    return np.stack([strip[:, 4 * i: 4 * i + width] for i in range(n)]).astype(np.uint8)
+
+
+def check_class(cls: type[Matcher]) -> None:
+    """Static parts of the contract: name, label, parameters and variants."""
+    assert issubclass(cls, Matcher), f"{cls.__name__} must derive from placebench.adapters.Matcher"
+    assert not inspect.isabstract(cls), f"{cls.__name__} leaves abstract methods unimplemented"
+    assert isinstance(cls.name, str) and cls.name, f"{cls.__name__}.name must be a non-empty string"
+    assert isinstance(cls.label, str) and cls.label, f"{cls.__name__}.label must be a non-empty string"
+    assert dataclasses.is_dataclass(cls.Params), f"{cls.__name__}.Params must be a dataclass"
+    assert cls.Params.__dataclass_params__.frozen, f"{cls.__name__}.Params must be frozen"
+    assert cls.name in cls.variants, f"{cls.__name__}.variants must contain the default variant {cls.name!r}"
+    assert cls.variants[cls.name] == {}, f"variant {cls.name!r} must use the defaults"
+    fields = {f.name for f in dataclasses.fields(cls.Params)}
+    for variant, overrides in cls.variants.items():
+        unknown = set(overrides) - fields
+        assert not unknown, f"variant {variant!r} sets unknown parameters {sorted(unknown)}"
+
+
+def check_matches(adapter: Matcher, db: np.ndarray, query: np.ndarray) -> Matches:
+    """Run ``adapter`` once and check its output's form; return the matches."""
+    db_copy, query_copy = db.copy(), query.copy()
+    found = adapter.match(db, query)
+    assert np.array_equal(db, db_copy) and np.array_equal(query, query_copy), "adapter modified its input images"
+    assert isinstance(found, Matches), f"match() must return Matches, got {type(found).__name__}"
+    assert len(found) == len(query), f"{len(found)} matches for {len(query)} queries"
+    index = found.matched_db_index
+    assert index.dtype == np.int64, f"matched_db_index must be int64, got {index.dtype}"
+    assert np.all((index >= -1) & (index < len(db))), "matched_db_index outside -1 .. n_db - 1"
+    assert not np.any(np.isnan(found.score[index >= 0])), "a matched query has a NaN score"
+    return found
+
+
+def check_adapter(cls: type[Matcher], *, n_db: int = 40, n_query: int = 33, min_recall: float = 0.6) -> None:
+    """The whole contract for the default variant of ``cls``.
+
+    Checks the class, then on smooth random routes of 64x32 and 48x32 images with n_db != n_query:
+    form of the output, no mutation of inputs, determinism, and that a query set made of the
+    database's own images with slight noise is mostly matched to the right place.
+    """
+    check_class(cls)
+    adapter = cls()
+    for height, width in SIZES:
+        db = synthetic_route(n_db, height=height, width=width, seed=1)
+        rng = np.random.default_rng(2)
+        picks = np.sort(rng.choice(n_db, size=n_query, replace=False))
+        noisy = db[picks].astype(np.int16) + rng.integers(-3, 4, size=db[picks].shape)
+        query = np.clip(noisy, 0, 255).astype(np.uint8)
+        first = check_matches(adapter, db, query)
+        second = check_matches(adapter, db, query)
+        assert np.array_equal(first.matched_db_index, second.matched_db_index), "matches differ between two runs"
+        assert np.array_equal(first.score, second.score, equal_nan=True), "scores differ between two runs"
+        matched = first.matched_db_index >= 0
+        recall = float(np.mean(first.matched_db_index[matched] == picks[matched])) * matched.mean()
+        assert recall >= min_recall, f"only {recall:.2f} of near-identical queries matched correctly at {width}x{height}"
+        if isinstance(adapter, DistanceAdapter):
+            distances = adapter.distance_matrix(db, query)
+            assert distances.shape == (n_db, n_query), f"distance matrix has shape {distances.shape}"
+            assert distances.dtype == np.float32, f"distance matrix must be float32, got {distances.dtype}"
+            assert np.all(np.isfinite(distances)), "distance matrix has non-finite entries"

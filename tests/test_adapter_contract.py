@@ -1,0 +1,82 @@
+"""Every registered adapter passes the contract kit; the kit catches broken adapters."""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from placebench.adapters import DistanceAdapter, Matches, Matcher
+from placebench.registry import adapter_classes, make_adapter, output_name
+from placebench.testing import check_adapter, check_class
+
+
+@pytest.mark.parametrize("name", sorted(adapter_classes()))
+def test_registered_adapter_honours_contract(name):
+    check_adapter(adapter_classes()[name])
+
+
+def test_builtin_adapters_are_registered():
+    assert {"sad", "hog", "seqslam"} <= set(adapter_classes())
+
+
+def test_seq_wrapper_names_and_contract():
+    assert output_name("seq(hog)") == "seq-hog"
+    wrapped = make_adapter("seq(hog)")
+    assert wrapped.label.lower().startswith("seq(")
+    db = np.random.default_rng(0).integers(0, 256, (30, 32, 64), dtype=np.uint8)
+    found = wrapped.match(db, db)
+    assert len(found) == 30
+
+
+@dataclass(frozen=True)
+class _P:
+    pass
+
+
+class _MutatingAdapter(DistanceAdapter):
+    name = "mutating"
+    label = "mutating"
+    Params = _P
+    variants = {"mutating": {}}
+
+    def distance_matrix(self, db, query):
+        db[...] = 0
+        return np.zeros((len(db), len(query)), np.float32)
+
+
+class _WrongLength(Matcher):
+    name = "wronglength"
+    label = "wrong"
+    Params = _P
+    variants = {"wronglength": {}}
+
+    def match(self, db, query):
+        return Matches(np.zeros(1, np.int64), np.zeros(1))
+
+
+class _NoDefault(_WrongLength):
+    name = "nodefault"
+    variants = {"something": {}}
+
+
+@pytest.mark.parametrize(
+    "cls, message",
+    [(_MutatingAdapter, "modified its input"), (_WrongLength, "matches for"), (_NoDefault, "default variant")],
+)
+def test_kit_rejects_broken_adapters(cls, message):
+    with pytest.raises(AssertionError, match=message):
+        check_adapter(cls)
+
+
+def test_kit_rejects_unfrozen_params():
+    @dataclass
+    class Loose:
+        x: int = 1
+
+    class LooseAdapter(_WrongLength):
+        name = "loose"
+        Params = Loose
+        variants = {"loose": {}}
+
+    with pytest.raises(AssertionError, match="frozen"):
+        check_class(LooseAdapter)
