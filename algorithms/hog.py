@@ -2,7 +2,9 @@
 
 The whole thumbnail is one detection window: 8x8-pixel cells, 16x16 blocks moved by 8 pixels,
 9 unsigned orientation bins, L2-Hys block normalisation. Images are compared by the Euclidean
-distance between their descriptors. Gradient histograms tolerate small shifts better than raw
+distance between their descriptors. An image whose sides do not hold whole blocks (a 38-column
+crop of the offset40 view) is first resized, with OpenCV's area interpolation, to the nearest size
+that does. Gradient histograms tolerate small shifts better than raw
 pixel differences, which is what the viewpoint test probes.
 """
 
@@ -27,6 +29,11 @@ class HOGParams:
     """Orientation bins over 0..180 degrees."""
 
 
+def _whole_blocks(side: int, block: int, cell: int) -> int:
+    """The size nearest to ``side`` that holds whole blocks moved by one cell."""
+    return block + cell * int(round((side - block) / cell))
+
+
 class HOG(DistanceAdapter):
     name = "hog"
     label = "HOG"
@@ -38,19 +45,25 @@ class HOG(DistanceAdapter):
 
         Parameters
         ----------
-        images : ndarray of uint8, shape (N, H, W); H and W must hold whole blocks.
+        images : ndarray of uint8, shape (N, H, W) with H and W at least one block.
 
         Returns
         -------
         ndarray of float32, shape (N, D).
         """
         p = self.params
-        height, width = images.shape[1:]
         cell, block = p.cell_size, p.cell_size * p.block_cells
-        if (width - block) % cell or (height - block) % cell or width < block or height < block:
-            raise ValueError(f"a {width}x{height} image does not hold whole {block}x{block} blocks moved by {cell}")
-        hog = cv2.HOGDescriptor((width, height), (block, block), (cell, cell), (cell, cell), p.bins)
-        return np.stack([hog.compute(np.ascontiguousarray(image)).ravel() for image in images]).astype(np.float32)
+        height, width = images.shape[1:]
+        if width < block or height < block:
+            raise ValueError(f"a {width}x{height} image is smaller than one {block}x{block} block")
+        fitted = (_whole_blocks(width, block, cell), _whole_blocks(height, block, cell))
+        hog = cv2.HOGDescriptor(fitted, (block, block), (cell, cell), (cell, cell), p.bins)
+        rows = []
+        for image in images:
+            if fitted != (width, height):
+                image = cv2.resize(image, fitted, interpolation=cv2.INTER_AREA)
+            rows.append(hog.compute(np.ascontiguousarray(image)).ravel())
+        return np.stack(rows).astype(np.float32)
 
     def distance_matrix(self, db: np.ndarray, query: np.ndarray) -> np.ndarray:
         return cdist(self.descriptors(db), self.descriptors(query), metric="euclidean").astype(np.float32)

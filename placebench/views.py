@@ -3,6 +3,11 @@
 ``crop48-sS`` crops both sides to 48 columns: the database keeps columns 8..55 (0-based, the
 original's 9..56 in 1-based Matlab terms) and the query's crop is shifted right by S pixels
 (S = 0, 1, 2, 4, 6: Fig. 6 of Suenderhauf et al. 2013). Every adapter is run on every view.
+
+``offset40`` is the protocol of Lowry and Andreasson (2018) as used by Garforth and Webb (2020):
+database and query crops offset from one another by 40% of the image width. Both crops are
+``W - round(0.4 W)`` wide; the database keeps the left part, the query the right part
+(38 columns from a 64-column thumbnail, offset by 26).
 """
 
 from __future__ import annotations
@@ -16,7 +21,9 @@ CROP_LEFT = 8
 CROP_SHIFTS = (0, 1, 2, 4, 6)
 FULL = "full"
 CROP_VIEWS = tuple(f"crop48-s{shift}" for shift in CROP_SHIFTS)
-VIEWS = (FULL, *CROP_VIEWS)
+OFFSET40 = "offset40"
+OFFSET_FRACTION = 0.4
+VIEWS = (FULL, *CROP_VIEWS, OFFSET40)
 
 
 @dataclass(frozen=True)
@@ -29,10 +36,13 @@ class View:
     shift: int | None
 
 
-def view(name: str) -> View:
-    """The :class:`View` called ``name`` (one of :data:`VIEWS`)."""
+def view(name: str, *, width: int = 64) -> View:
+    """The :class:`View` called ``name`` (one of :data:`VIEWS`) for images ``width`` columns wide."""
     if name == FULL:
         return View(FULL, None, None, None)
+    if name == OFFSET40:
+        offset = int(round(OFFSET_FRACTION * width))
+        return View(OFFSET40, (0, width - offset), (offset, width), offset)
     if name not in CROP_VIEWS:
         raise KeyError(f"unknown view {name!r}; known: {', '.join(VIEWS)}")
     shift = int(name.removeprefix("crop48-s"))
@@ -60,5 +70,5 @@ def apply_view(db: np.ndarray, query: np.ndarray, name: str) -> tuple[np.ndarray
     -------
     (db, query) views of the inputs (no copy), shapes (N, H, W') with W' = 48 for crop views.
     """
-    spec = view(name)
+    spec = view(name, width=db.shape[2])
     return _crop(db, spec.db_columns, "database"), _crop(query, spec.query_columns, "query")

@@ -8,7 +8,15 @@ def test_crop_geometry_matches_the_paper():
     # golden: database columns 9..56 (1-based inclusive), query shifted right by S
     assert view("crop48-s0").db_columns == (8, 56)
     assert view("crop48-s6").query_columns == (14, 62)
-    assert VIEWS == ("full", "crop48-s0", "crop48-s1", "crop48-s2", "crop48-s4", "crop48-s6")
+    assert VIEWS == ("full", "crop48-s0", "crop48-s1", "crop48-s2", "crop48-s4", "crop48-s6", "offset40")
+
+
+def test_offset40_crops_are_offset_by_40_percent():
+    spec = view("offset40", width=64)
+    assert spec.db_columns == (0, 38) and spec.query_columns == (26, 64)
+    images = np.zeros((1, 32, 64), np.uint8)
+    db, query = apply_view(images, images, "offset40")
+    assert db.shape == query.shape == (1, 32, 38)
 
 
 def test_apply_view_crops_each_side():
