@@ -9,6 +9,8 @@ A *case* is one evaluation unit: a protocol applied to one database/query pair, 
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 from dataclasses import dataclass
 from fractions import Fraction
 from importlib import resources
@@ -67,7 +69,7 @@ class Benchmark:
         base_rate = rate_token(self.frames["fps"])
         for protocol, spec in self.protocols.items():
             if spec["kind"] == "season_pairs":
-                for db, query in spec["pairs"]:
+                for db, query in self.season_pairs(protocol):
                     found.append(Case(protocol, f"{db}-{query}", "season_pairs", db, query, base_rate))
             else:
                 for text in spec["offsets"]:
@@ -87,6 +89,13 @@ class Benchmark:
                     )
         return found
 
+    def season_pairs(self, protocol: str) -> list[tuple[str, str]]:
+        """(database, query) traversal pairs of a season-pair protocol; ``all`` = every pairing."""
+        pairs = self.protocols[protocol]["pairs"]
+        if pairs == "all":
+            return list(itertools.combinations(self.traversals, 2))
+        return [(db, query) for db, query in pairs]
+
     def case(self, protocol: str, pair: str) -> Case:
         for candidate in self.cases():
             if candidate.protocol == protocol and candidate.pair == pair:
@@ -104,6 +113,32 @@ class Benchmark:
         """File-name rate tokens at which ``traversal``'s frames are needed."""
         rates = {case.rate for case in self.cases() if traversal in (case.db_traversal, case.query_traversal)}
         return sorted(rates)
+
+
+def present_traversals(bench: Benchmark, data_dir: str | Path) -> tuple[Benchmark, list[str]]:
+    """``bench`` without its optional traversals whose data is absent under ``data_dir``.
+
+    Returns the restricted benchmark and the names of the traversals left out. Explicit pairs that
+    name a left-out traversal are dropped, and protocols left without a case are dropped too.
+    """
+    data_dir = Path(data_dir)
+    absent = [
+        name for name, spec in bench.traversals.items()
+        if spec.get("optional") and not (data_dir / (spec.get("video") or spec["images"])).exists()
+    ]
+    if not absent:
+        return bench, []
+    traversals = {name: spec for name, spec in bench.traversals.items() if name not in absent}
+    protocols = {}
+    for name, spec in bench.protocols.items():
+        if spec["kind"] == "season_pairs" and spec["pairs"] != "all":
+            spec = {**spec, "pairs": [p for p in spec["pairs"] if not set(p) & set(absent)]}
+            if not spec["pairs"]:
+                continue
+        if spec["kind"] == "alternate_split" and spec["traversal"] in absent:
+            continue
+        protocols[name] = spec
+    return dataclasses.replace(bench, traversals=traversals, protocols=protocols), absent
 
 
 def rate_token(fps: float) -> str:
@@ -166,6 +201,8 @@ def _check_references(bench: Benchmark) -> None:
             raise InputError(path, f"position ground truth needs a gps log for traversal(s) {', '.join(no_gps)}")
     if gt["kind"] == "frame_sync" and "tolerance_frames" not in gt:
         raise InputError(path, "ground_truth of kind 'frame_sync' needs tolerance_frames")
+    if gt["kind"] == "pairs" and "file" not in gt:
+        raise InputError(path, "ground_truth of kind 'pairs' needs file")
     for case in bench.cases():
         for traversal in (case.db_traversal, case.query_traversal):
             if traversal not in bench.traversals:

@@ -158,6 +158,17 @@ def top_n_within_d(candidates: np.ndarray, true_db: np.ndarray, *, d: int) -> fl
     return float(np.count_nonzero(correct) / total) if total else 0.0
 
 
+def top1_within_d(matches: Matches, gt: GroundTruth, *, d: int = 2) -> float:
+    """Top-N-within-D with N = 1 for an adapter's own matches: a query is correct when its match lies
+    within ``d`` positions of one of its true matches. Fraction of positive queries that are correct."""
+    matched = matches.matched_db_index
+    gap = np.abs(matched[gt.query_pos] - gt.db_pos)
+    near = np.zeros(gt.n_query, dtype=bool)
+    near[gt.query_pos[(gap <= d) & (matched[gt.query_pos] >= 0)]] = True
+    n_positive = int(np.count_nonzero(gt.has_true_match()))
+    return float(np.count_nonzero(near) / n_positive) if n_positive else 0.0
+
+
 def summarise(matches: Matches, gt: GroundTruth) -> dict[str, float]:
     """Every scalar metric of one run, by name."""
     curve = pr_curve(matches, gt)
@@ -168,6 +179,7 @@ def summarise(matches: Matches, gt: GroundTruth) -> dict[str, float]:
         "extended_precision": extended_precision(curve),
         "recall_at_1": recall_at_1(matches, gt),
         "match_accuracy": match_accuracy(matches, gt),
+        "top1_within_2": top1_within_d(matches, gt, d=2),
         "n_queries": float(len(matches)),
         "n_positive": float(curve.n_positive),
         "n_matched": float(np.count_nonzero(matches.matched_db_index >= 0)),

@@ -181,13 +181,15 @@ def _describe_ground_truth(bench: Benchmark) -> str:
         return (f"a database frame is a true match of a query frame when their GPS positions (interpolated to the "
                 f"frame times, never across gaps longer than {spec['max_gap_s']:g} s) lie within "
                 f"{spec['radius_m']:g} m")
+    if spec["kind"] == "pairs":
+        return f"the true pairs listed in {spec['file']} (converted from format {spec.get('format', 'csv')})"
     return f"same frame index within ±{spec['tolerance_frames']} frames (frame-synchronised recordings)"
 
 
 def _protocol_text(bench: Benchmark, protocol: str) -> str:
     spec = bench.protocols[protocol]
     if spec["kind"] == "season_pairs":
-        pairs = ", ".join(f"{db} (database) → {q} (query)" for db, q in spec["pairs"])
+        pairs = ", ".join(f"{db} (database) → {q} (query)" for db, q in bench.season_pairs(protocol))
         return f"Season pairs: {pairs}. Ground truth: {_describe_ground_truth(bench)}."
     return (f"Alternate-frame split of the {spec['traversal']} traversal at {spec['fps']:g} fps: database = frames at "
             f"k·step, query = frames at k·step + offset, step = {spec['step_s']:g} s, offsets as fractions of the "

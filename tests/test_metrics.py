@@ -92,3 +92,11 @@ def test_top_n_within_d():
     assert metrics.top_n_within_d(candidates, true_db, d=2) == pytest.approx(2 / 3)
     assert metrics.top_n_within_d(candidates, true_db, d=3) == pytest.approx(1.0)
     assert metrics.top_n_within_d(candidates, true_db, d=0) == pytest.approx(1 / 3)
+
+
+def test_top1_within_d_uses_every_true_match():
+    gt = gt_from({0: [10], 1: [3, 20], 2: [5], 3: []}, n_db=30, n_query=4)
+    found = matches([12, 18, -1, 0], [0.1, 0.2, np.nan, 0.3])
+    # q0: |12-10| = 2 ok; q1: |18-20| = 2 ok; q2 unmatched; q3 has no truth (not counted)
+    assert metrics.top1_within_d(found, gt, d=2) == pytest.approx(2 / 3)
+    assert metrics.top1_within_d(found, gt, d=1) == 0.0

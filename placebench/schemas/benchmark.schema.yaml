@@ -28,6 +28,9 @@ properties:
         gps_clock_at_video_start_s:
           type: number
           description: GPS time of day (seconds since midnight) at the video's t = 0
+        optional:
+          type: boolean
+          description: skip this traversal (and its pairs) when its data is absent
   frames:
     type: object
     additionalProperties: false
@@ -40,7 +43,11 @@ properties:
     additionalProperties: false
     required: [kind]
     properties:
-      kind: {enum: [position, frame_sync]}
+      kind: {enum: [position, frame_sync, pairs]}
+      file: {type: string, description: "pairs: ground-truth file, relative to the dataset folder"}
+      format:
+        enum: [csv, corridor-npy]
+        description: "pairs: `csv` (query_index,db_index rows) or the Corridor dataset's pickled array"
       radius_m: {type: number, exclusiveMinimum: 0}
       max_gap_s: {type: number, exclusiveMinimum: 0, default: 3}
       tolerance_frames: {type: integer, minimum: 0}
@@ -55,9 +62,12 @@ properties:
         - properties:
             kind: {const: season_pairs}
             pairs:
-              type: array
-              minItems: 1
-              items: {type: array, minItems: 2, maxItems: 2, items: {type: string}}
+              oneOf:
+                - const: all
+                  description: every pairing of the traversals present, the earlier one as database
+                - type: array
+                  minItems: 1
+                  items: {type: array, minItems: 2, maxItems: 2, items: {type: string}}
             ranked: {type: boolean}
           required: [kind, pairs]
           additionalProperties: false
