@@ -79,7 +79,7 @@ def frame_positions(frames: str | Path, gps: str | Path, *, clock_at_video_start
         }
     )
     meta = {"gps": str(gps), "max_gap_s": max_gap_s, "gps_counts": dict(log.counts),
-            "frames_without_position": int(frame["lat_deg"].isna().sum())}
+            "frame_counts": dict(positions.counts)}
     write_table(frame, out, metadata=meta)
 
 
@@ -87,9 +87,14 @@ def frame_positions(frames: str | Path, gps: str | Path, *, clock_at_video_start
 
 
 def build_case(bench: Benchmark, case: Case, *, db_frames: str | Path, query_frames: str | Path,
-               db_positions: str | Path | None, query_positions: str | Path | None,
+               db_positions: str | Path | None = None, query_positions: str | Path | None = None,
+               gt_file: str | Path | None = None,
                out_db: str | Path, out_query: str | Path, out_gt: str | Path) -> None:
-    """Materialise one case: database and query frames and the ground truth between them."""
+    """Materialise one case: database and query frames and the ground truth between them.
+
+    ``db_positions``/``query_positions`` are needed for ground truth by position, ``gt_file`` for
+    ground truth from a pairs file.
+    """
     if case.kind == "alternate_split":
         data = _alternate_case(case, read_frame_table(db_frames), source=bench.source)
     else:
@@ -97,7 +102,9 @@ def build_case(bench: Benchmark, case: Case, *, db_frames: str | Path, query_fra
         for table, path in ((db, db_frames), (query, query_frames)):
             if len(table) == 0:
                 raise InputError(path, "traversal has no frames")
-        data = CaseData(db, query, _pair_ground_truth(bench, db, query, db_positions, query_positions))
+        truth = _pair_ground_truth(bench, db, query, db_positions=db_positions, query_positions=query_positions,
+                                   gt_file=gt_file)
+        data = CaseData(db, query, truth)
     write_case(data, db=out_db, query=out_query, gt=out_gt)
 
 
@@ -118,24 +125,29 @@ def _alternate_case(case: Case, table, *, source) -> CaseData:
     return CaseData(table.select(db_pos), table.select(query_pos), gt)
 
 
-def _pair_ground_truth(bench, db, query, db_positions, query_positions) -> GroundTruth:
+def _pair_ground_truth(bench, db, query, *, db_positions, query_positions, gt_file) -> GroundTruth:
     spec = bench.ground_truth
     if spec["kind"] == "frame_sync":
         return by_frame_sync(db.frame_index, query.frame_index, tolerance_frames=int(spec["tolerance_frames"]))
-    from placebench.gps import project_to_metres
+    if spec["kind"] == "pairs":
+        from placebench.gtfiles import read_pairs_file
+
+        return read_pairs_file(gt_file, fmt=spec.get("format", "csv"), n_db=len(db), n_query=len(query))
+    from placebench.gps import local_xy
 
     db_pos = pd.read_parquet(db_positions)
     query_pos = pd.read_parquet(query_positions)
-    origin = _first_valid(db_pos)
-    db_xy = project_to_metres(db_pos["lat_deg"].to_numpy(), db_pos["lon_deg"].to_numpy(), origin=origin)
-    query_xy = project_to_metres(query_pos["lat_deg"].to_numpy(), query_pos["lon_deg"].to_numpy(), origin=origin)
+    origin = _first_valid(db_pos, source=db_positions)
+    db_xy = np.column_stack(local_xy(db_pos["lat_deg"].to_numpy(), db_pos["lon_deg"].to_numpy(), origin_deg=origin))
+    query_xy = np.column_stack(
+        local_xy(query_pos["lat_deg"].to_numpy(), query_pos["lon_deg"].to_numpy(), origin_deg=origin))
     return by_position(db_xy, query_xy, radius_m=float(spec["radius_m"]))
 
 
-def _first_valid(positions: pd.DataFrame) -> tuple[float, float]:
+def _first_valid(positions: pd.DataFrame, *, source) -> tuple[float, float]:
     valid = positions.dropna(subset=["lat_deg", "lon_deg"])
     if valid.empty:
-        raise InputError("positions", "no frame of the database traversal has a GPS position")
+        raise InputError(source, "no frame of the database traversal has a GPS position")
     return float(valid["lat_deg"].iloc[0]), float(valid["lon_deg"].iloc[0])
 
 

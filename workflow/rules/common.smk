@@ -78,6 +78,8 @@ def case_inputs(wildcards):
     if case.kind == "season_pairs" and bench.ground_truth["kind"] == "position":
         inputs["db_positions"] = base.format(kind="positions", traversal=case.db_traversal)
         inputs["query_positions"] = base.format(kind="positions", traversal=case.query_traversal)
+    if case.kind == "season_pairs" and bench.ground_truth["kind"] == "pairs":
+        inputs["gt_file"] = str(data_dir(bench) / bench.ground_truth["file"])
     return inputs
 
 

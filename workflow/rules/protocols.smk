@@ -20,5 +20,6 @@ rule case:
             BENCHMARKS[wildcards.benchmark].case(wildcards.protocol, wildcards.pair),
             db_frames=input.db_frames, query_frames=input.query_frames,
             db_positions=input.get("db_positions"), query_positions=input.get("query_positions"),
+            gt_file=input.get("gt_file"),
             out_db=output.db, out_query=output.query, out_gt=output.gt,
         )
