@@ -20,6 +20,7 @@ from typing import Any
 import jsonschema
 import yaml
 
+from placebench.adapters import DistanceAdapter
 from placebench.errors import InputError
 from placebench.registry import UnknownAdapterError, make_adapter, output_name
 
@@ -57,6 +58,8 @@ class Benchmark:
     protocols: dict[str, dict[str, Any]]
     adapters: tuple[str, ...]
     source: Path
+    experiments: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+    loop_closure: dict[str, Any] | None = None
 
     @property
     def adapter_outputs(self) -> tuple[str, ...]:
@@ -185,6 +188,8 @@ def load_benchmark(path: str | Path) -> Benchmark:
         protocols=raw["protocols"],
         adapters=tuple(raw["adapters"]),
         source=path,
+        experiments=raw.get("experiments", {}),
+        loop_closure=({"exclusion_frames": 30, **raw["loop_closure"]} if "loop_closure" in raw else None),
     )
     _check_references(bench)
     return bench
@@ -221,3 +226,19 @@ def _check_references(bench: Benchmark) -> None:
     names = [output_name(spec) for spec in bench.adapters]
     if len(set(names)) != len(names):
         raise InputError(path, "adapters lists the same adapter twice")
+    for experiment, spec in bench.experiments.items():
+        unlisted = [a for a in spec["adapters"] if output_name(a) not in names]
+        if unlisted:
+            raise InputError(path, f"experiment {experiment!r} names adapters not in the benchmark's adapters: "
+                                   f"{', '.join(unlisted)}")
+    if bench.loop_closure:
+        for traversal in bench.loop_closure["traversals"]:
+            if traversal not in bench.traversals:
+                raise InputError(path, f"loop_closure names unknown traversal {traversal!r}")
+        for spec in bench.loop_closure["adapters"]:
+            try:
+                adapter = make_adapter(spec)
+            except UnknownAdapterError as exc:
+                raise InputError(path, str(exc)) from exc
+            if not isinstance(adapter, DistanceAdapter):
+                raise InputError(path, f"loop_closure adapter {spec!r} is not a single-image (distance) adapter")

@@ -128,6 +128,7 @@ def _alternate_case(case: Case, table, *, source) -> CaseData:
 def _pair_ground_truth(bench, db, query, *, db_positions, query_positions, gt_file) -> GroundTruth:
     spec = bench.ground_truth
     if spec["kind"] == "frame_sync":
+        _check_same_frames(db, query)
         return by_frame_sync(db.frame_index, query.frame_index, tolerance_frames=int(spec["tolerance_frames"]))
     if spec["kind"] == "pairs":
         from placebench.gtfiles import read_pairs_file
@@ -142,6 +143,19 @@ def _pair_ground_truth(bench, db, query, *, db_positions, query_positions, gt_fi
     query_xy = np.column_stack(
         local_xy(query_pos["lat_deg"].to_numpy(), query_pos["lon_deg"].to_numpy(), origin_deg=origin))
     return by_position(db_xy, query_xy, radius_m=float(spec["radius_m"]))
+
+
+def _check_same_frames(db, query) -> None:
+    """Frame-synchronised traversals must hold the same frame indices."""
+    for table, other in ((query, db), (db, query)):
+        missing = np.setdiff1d(other.frame_index, table.frame_index)
+        if len(missing):
+            first = ", ".join(str(int(i)) for i in missing[:5])
+            raise InputError(
+                table.recipe.get("source", "traversal"),
+                f"lacks {len(missing)} frame indices that {other.recipe.get('source', 'its partner')} has "
+                f"(first: {first})",
+            )
 
 
 def _first_valid(positions: pd.DataFrame, *, source) -> tuple[float, float]:

@@ -87,3 +87,24 @@ properties:
     type: array
     minItems: 1
     items: {type: string}
+  experiments:
+    description: named groups of adapters compared in their own report section (e.g. an ablation)
+    type: object
+    propertyNames: {pattern: "^[a-z0-9][a-z0-9-]*$"}
+    additionalProperties:
+      type: object
+      additionalProperties: false
+      required: [title, adapters]
+      properties:
+        title: {type: string}
+        description: {type: string}
+        adapters: {type: array, minItems: 1, items: {type: string}}
+  loop_closure:
+    description: self-similarity of traversals and precision-recall of loop-closure proposals
+    type: object
+    additionalProperties: false
+    required: [traversals, adapters]
+    properties:
+      traversals: {type: array, minItems: 1, items: {type: string}}
+      adapters: {type: array, minItems: 1, items: {type: string}}
+      exclusion_frames: {type: integer, minimum: 0, default: 30, description: "frames closer than this in frame index are never loop closures"}

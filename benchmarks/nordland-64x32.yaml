@@ -1,0 +1,54 @@
+name: nordland-64x32
+title: Nordland railway, 64x32 thumbnails, season pairs
+description: >
+  The Nordland railway filmed by NRK in every season (Suenderhauf, Neubert and Protzel 2013),
+  as 64x32 grey thumbnails at 1 fps in the OpenSeqSLAM release format. Recordings are
+  time-synchronised: the same frame index is the same place in every season. The seasons that
+  are present run, every pairing with the earlier season as database; summer is the database and
+  winter the query for the pair that OpenSeqSLAM's reference outputs use.
+dataset: nordland-64x32
+traversals:
+  spring: {images: spring, optional: true}
+  summer: {images: summer}
+  fall: {images: fall, optional: true}
+  winter: {images: winter}
+frames: {fps: 1, width: 64, height: 32}
+# The every-10th-frame subset steps 10 frame indices per position: the paper's +-1 frame is +-1 position.
+ground_truth: {kind: frame_sync, tolerance_frames: 10}
+protocols:
+  seasons:
+    kind: season_pairs
+    pairs: all
+    ranked: true
+adapters:
+  - seqslam
+  - sad
+  - hog
+  - seq(sad)
+  - seq(hog)
+  - seqslam-no-contrast
+  - seqslam-no-patchnorm
+  - seqslam-ds2
+  - seqslam-ds5
+  - seqslam-ds20
+  - seqslam-ds30
+  - seqslam-ds40
+experiments:
+  sequence-length:
+    title: Influence of the sequence length ds
+    description: SeqSLAM with ds = 2, 5, 10, 20, 30 and 40 frames (Fig. 4 of the paper).
+    adapters: [seqslam-ds2, seqslam-ds5, seqslam, seqslam-ds20, seqslam-ds30, seqslam-ds40]
+  ablation:
+    title: Ablation of contrast enhancement and patch normalisation
+    description: SeqSLAM as is, without local contrast enhancement, and without patch normalisation.
+    adapters: [seqslam, seqslam-no-contrast, seqslam-no-patchnorm]
+  sequence-search-under-viewpoint:
+    title: A viewpoint-tolerant difference under the sequence search
+    description: >
+      The paper's proposed future work: does a more tolerant image difference (HOG) under the
+      sequence search recover what SAD loses when the view shifts?
+    adapters: [seqslam, sad, hog, seq(sad), seq(hog)]
+loop_closure:
+  traversals: [summer]
+  adapters: [sad, hog]
+  exclusion_frames: 600
