@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from placebench.errors import InputError
-from placebench.groundtruth import GroundTruth
+from placebench.groundtruth import GroundTruth, from_pairs
 
 _ALLOWED_GLOBALS = {
     ("numpy", "dtype"): np.dtype,
@@ -44,9 +44,8 @@ def _pairs_to_gt(query, db, *, n_db: int, n_query: int, source: Path, kind: str)
     if bad_d.any():
         raise InputError(source, f"database index {int(db[bad_d][0])} outside 0..{n_db - 1} "
                                  f"({int(bad_d.sum())} such rows)")
-    unique = np.unique(np.stack([query, db], axis=1), axis=0) if len(query) else np.zeros((0, 2), np.int64)
-    return GroundTruth(n_db=n_db, n_query=n_query, query_pos=unique[:, 0].copy(), db_pos=unique[:, 1].copy(),
-                       kind=kind, tolerance={"source": source.name})
+    return from_pairs(query, db, n_db=n_db, n_query=n_query, kind=kind,
+                      tolerance={"rule": "explicit pairs", "source": source.name})
 
 
 def read_pairs_csv(path: str | Path, *, n_db: int, n_query: int) -> GroundTruth:

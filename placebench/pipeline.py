@@ -21,7 +21,7 @@ from placebench.benchmark import Benchmark, Case, fps_of
 from placebench.cases import CaseData, alternate_split_positions, frames_of_fraction, read_case, write_case
 from placebench.errors import InputError
 from placebench.frametable import read_frame_table, write_frame_table
-from placebench.groundtruth import GroundTruth, by_frame_sync, by_position
+from placebench.groundtruth import GroundTruth, by_frame_sync, by_position, from_pairs
 from placebench.registry import make_adapter
 from placebench.views import apply_view
 
@@ -116,12 +116,10 @@ def _alternate_case(case: Case, table, *, source) -> CaseData:
     if len(db_pos) == 0:
         raise InputError(source, f"traversal {case.db_traversal!r} is too short for a {step}-frame step")
     k = np.arange(len(db_pos), dtype=np.int64)
-    gt = by_frame_sync(k, k, tolerance_frames=case.tolerance_frames)
-    gt = GroundTruth(
-        n_db=gt.n_db, n_query=gt.n_query, query_pos=gt.query_pos, db_pos=gt.db_pos, kind="alternate_split",
-        tolerance={"same_k_within": case.tolerance_frames, "step_frames": step, "offset_frames": offset,
-                   "fps": fps},
-    )
+    same_k = by_frame_sync(k, k, tolerance_frames=case.tolerance_frames)
+    gt = from_pairs(same_k.query_pos, same_k.db_pos, n_db=len(k), n_query=len(k), kind="alternate_split",
+                    tolerance={"rule": "same k", "k_within": case.tolerance_frames, "step_frames": step,
+                               "offset_frames": offset, "fps": fps})
     return CaseData(table.select(db_pos), table.select(query_pos), gt)
 
 

@@ -4,7 +4,7 @@ import pandas as pd
 import pytest
 
 from placebench.report import crop_shift_table, leaderboard
-from placebench.views import VIEWS
+from placebench.views import CROP_VIEWS, FULL, VIEWS
 
 
 def rows(adapter, auc, views=VIEWS, pairs=("a-b", "b-a")):
@@ -37,5 +37,5 @@ def test_adapter_missing_from_one_pair_is_unranked():
 def test_crop_shift_table_orders_views():
     table = pd.DataFrame(rows("sad", 0.6))
     crops = crop_shift_table(table, protocol="seasons")
-    assert list(crops.columns) == ["adapter", *VIEWS]
+    assert list(crops.columns) == ["adapter", FULL, *CROP_VIEWS]
     assert crops.loc[0, "crop48-s1"] == pytest.approx(0.6 / 3)
