@@ -52,7 +52,7 @@ import pyproj
 from placebench.errors import InputError
 
 HEADER = "tid,lat,lon,speed,course,alt"
-DEGREES_PER_UNIT = 1e-5
+UNITS_PER_DEGREE = 100_000
 SECONDS_PER_DAY = 86_400.0
 
 DROPPED_KINDS = (
@@ -209,7 +209,7 @@ def read_gps_log(
         if isinstance(row, str):
             counts[row] += 1
             continue
-        tid, lat, lon = row[0], row[1] * DEGREES_PER_UNIT, row[2] * DEGREES_PER_UNIT
+        tid, lat, lon = row[0], row[1] / UNITS_PER_DEGREE, row[2] / UNITS_PER_DEGREE
         tod = parse_tid(tid)
         if tod is None:
             counts["invalid_time"] += 1
