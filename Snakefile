@@ -14,6 +14,7 @@ include: "workflow/rules/groundtruth.smk"
 include: "workflow/rules/protocols.smk"
 include: "workflow/rules/adapters.smk"
 include: "workflow/rules/evaluate.smk"
+include: "workflow/rules/loops.smk"
 include: "workflow/rules/report.smk"
 
 

@@ -22,7 +22,7 @@ from placebench.cases import CaseData, alternate_split_positions, frames_of_frac
 from placebench.errors import InputError
 from placebench.frametable import read_frame_table, write_frame_table
 from placebench.groundtruth import GroundTruth, by_frame_sync, by_position, from_pairs
-from placebench.registry import make_adapter
+from placebench.registry import make_adapter, output_name
 from placebench.views import apply_view
 
 TABLE_META = b"placebench"
@@ -220,3 +220,34 @@ def collect(parts: list[str | Path], *, out_parquet: str | Path, out_csv: str | 
     write_table(table, out_parquet)
     with atomic_path(out_csv) as tmp:
         table.to_csv(tmp, index=False, float_format="%.6g")
+
+
+# -- loop closure --------------------------------------------------------------------------------
+
+
+def loop_closure(bench: Benchmark, traversal: str, adapter_spec: str, *, frames: str | Path,
+                 positions: str | Path | None, out_metrics: str | Path, out_figure: str | Path) -> None:
+    """Self-similarity picture of one traversal and, where positions exist, loop-closure metrics."""
+    from placebench.gps import local_xy
+    from placebench.loops import loop_closure_proposals, loop_ground_truth, self_similarity_figure
+
+    adapter = make_adapter(adapter_spec)
+    table = read_frame_table(frames)
+    distances = adapter.distance_matrix(table.images, table.images)
+    exclusion = int(bench.loop_closure["exclusion_frames"])
+    self_similarity_figure(distances, path=out_figure,
+                           title=f"{bench.name} {traversal}: {adapter.label} self-similarity")
+    row = {"benchmark": bench.name, "traversal": traversal, "adapter": output_name(adapter_spec),
+           "label": adapter.label, "exclusion_frames": exclusion, "n_frames": len(table)}
+    if positions is not None:
+        frame = pd.read_parquet(positions)
+        origin = _first_valid(frame, source=positions)
+        xy = np.column_stack(local_xy(frame["lat_deg"].to_numpy(), frame["lon_deg"].to_numpy(), origin_deg=origin))
+        truth = loop_ground_truth(xy, table.frame_index, radius_m=float(bench.ground_truth["radius_m"]),
+                                  exclusion_frames=exclusion)
+        proposals = loop_closure_proposals(distances, table.frame_index, exclusion_frames=exclusion)
+        curve = metrics.pr_curve(proposals, truth)
+        row.update({"frames_with_revisit": curve.n_positive, "auc_pr": metrics.auc_pr(curve),
+                    "recall_at_100_precision": metrics.recall_at_full_precision(curve),
+                    "f1_max": metrics.f1_max(curve)})
+    write_table(pd.DataFrame([row]), out_metrics)

@@ -20,7 +20,8 @@ import pandas as pd  # noqa: E402
 
 from placebench.atomic import atomic_path, write_json, write_text  # noqa: E402
 from placebench.benchmark import Benchmark  # noqa: E402
-from placebench.views import CROP_SHIFTS, CROP_VIEWS, FULL  # noqa: E402
+from placebench.registry import output_name  # noqa: E402
+from placebench.views import CROP_SHIFTS, CROP_VIEWS, FULL, OFFSET40  # noqa: E402
 
 MAIN_METRICS = ("auc_pr", "recall_at_100_precision", "f1_max", "recall_at_1", "match_accuracy")
 METRIC_LABELS = {
@@ -96,8 +97,36 @@ def alternate_split_table(metrics: pd.DataFrame, *, protocol: str) -> pd.DataFra
     return table.reset_index().rename(columns={"label": "adapter"})
 
 
-def _pr_figure(curves: pd.DataFrame, *, protocol: str, path: Path, title: str) -> None:
+def experiment_table(metrics: pd.DataFrame, *, protocol: str, adapters: list[str]) -> pd.DataFrame:
+    """Main metrics (full images) and recall@1 per crop shift, mean over the protocol's pairs, in ``adapters`` order."""
+    rows = metrics[metrics["protocol"] == protocol]
+    entries = []
+    for adapter in adapters:
+        mine = rows[rows["adapter"] == adapter]
+        full = mine[mine["view"] == FULL]
+        if full.empty:
+            continue
+        entry = {"adapter": full["label"].iloc[0]}
+        entry.update({METRIC_LABELS[m]: full[m].mean() for m in MAIN_METRICS})
+        for shift, view_name in zip(CROP_SHIFTS, CROP_VIEWS):
+            entry[f"R@1 crop s{shift}"] = mine[mine["view"] == view_name]["recall_at_1"].mean()
+        entries.append(entry)
+    return pd.DataFrame(entries)
+
+
+def lowry_andreasson_table(metrics: pd.DataFrame, *, protocol: str) -> pd.DataFrame:
+    """Percentage of queries whose top-1 match lies within 2 positions of a true match, crops offset by 40%."""
+    rows = metrics[(metrics["protocol"] == protocol) & (metrics["view"] == OFFSET40)].copy()
+    rows["correct %"] = 100 * rows["top1_within_2"]
+    table = rows.pivot_table(index="label", columns="pair", values="correct %", aggfunc="mean")
+    return table.reset_index().rename(columns={"label": "adapter"})
+
+
+def _pr_figure(curves: pd.DataFrame, *, protocol: str, path: Path, title: str,
+               adapters: list[str] | None = None) -> None:
     rows = curves[(curves["protocol"] == protocol) & (curves["view"] == FULL)]
+    if adapters is not None:
+        rows = rows[rows["adapter"].isin(adapters)]
     pairs = sorted(rows["pair"].unique())
     cols = min(3, len(pairs))
     nrows = -(-len(pairs) // cols)
@@ -196,8 +225,27 @@ def _protocol_text(bench: Benchmark, protocol: str) -> str:
             f"step; a match is correct when it is the same k (±{spec.get('tolerance_frames', 0)}).")
 
 
+def _loop_section(bench: Benchmark, loops: pd.DataFrame) -> Section:
+    exclusion = bench.loop_closure["exclusion_frames"]
+    has_truth = "auc_pr" in loops.columns
+    text = (f"Each frame proposes the most similar earlier frame as a loop closure, ignoring the last {exclusion} "
+            "frame indices; sweeping a threshold on the distance gives precision and recall. ")
+    text += (f"A proposal is correct when the two frames lie within {bench.ground_truth['radius_m']:g} m."
+             if has_truth else "This benchmark has no positions, so only the self-similarity matrices are shown.")
+    columns = [c for c in ("traversal", "label", "n_frames", "frames_with_revisit", "auc_pr",
+                           "recall_at_100_precision", "f1_max") if c in loops.columns]
+    section = Section("Loop closure", text, table=loops[columns].rename(columns={"label": "adapter", **METRIC_LABELS}))
+    section.notes = [f"self-similarity matrix: loops/{row.traversal}-{row.adapter}.png" for row in loops.itertuples()]
+    first = loops.iloc[0]
+    section.figure = f"loops/{first['traversal']}-{first['adapter']}.png"
+    section.caption = (f"Self-similarity matrix of the {first['traversal']} traversal with {first['label']} "
+                       "(distance between every pair of frames; an off-diagonal valley is a revisit).")
+    return section
+
+
 def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame, *, provenance: dict,
-                  out_dir: str | Path) -> None:
+                  out_dir: str | Path, loops: pd.DataFrame | None = None,
+                  extra_sections: list[Section] | None = None) -> None:
     """Write ``report.md``, ``report.html``, the tables (CSV and Parquet) and figures into ``out_dir``."""
     from placebench.pipeline import write_table
 
@@ -232,6 +280,26 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
     sections.append(Section("Precision-recall", "", figure="pr.png",
                             caption=f"Precision against recall on the full images for every pair of {protocol!r}, "
                                     f"{bench.title}; one curve per adapter."))
+    for name, spec in bench.experiments.items():
+        adapters = [output_name(a) for a in spec["adapters"]]
+        figure = f"experiment-{name}.png"
+        _pr_figure(curves, protocol=protocol, path=out_dir / figure, adapters=adapters,
+                   title=f"{bench.name}: {spec['title']}")
+        sections.append(Section(
+            f"Experiment: {spec['title']}",
+            f"{spec.get('description', '').strip()} Protocol {protocol!r}, means over its pairs; "
+            f"R@1 crop sS is recall@1 in the viewpoint test with shift S.",
+            table=experiment_table(metrics, protocol=protocol, adapters=adapters),
+            figure=figure,
+            caption=f"Precision against recall on the full images, {spec['title'].lower()}, {bench.title}.",
+        ))
+    sections.append(Section(
+        "Lowry and Andreasson protocol",
+        "For each query the top-1 database image is correct when it lies within D = 2 positions of a true match; "
+        "database and query crops are offset from one another by 40% of the image width (the offset40 view). "
+        f"Percentage of queries with a true match that are correct, per pair of {protocol!r}.",
+        table=lowry_andreasson_table(metrics, protocol=protocol),
+    ))
     for name, spec in bench.protocols.items():
         if spec["kind"] == "alternate_split":
             table = alternate_split_table(metrics, protocol=name)
@@ -243,6 +311,9 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
             table = rows[["pair", "label", *MAIN_METRICS, "extended_precision"]].rename(
                 columns={"label": "adapter", **METRIC_LABELS})
             sections.append(Section(f"Protocol {name}: every pair", _protocol_text(bench, name), table=table))
+    if loops is not None and not loops.empty:
+        sections.append(_loop_section(bench, loops))
+    sections.extend(extra_sections or [])
     sections.append(Section(
         "Provenance",
         f"git commit {provenance['git_commit']}; benchmark definition {bench.source}.",

@@ -47,7 +47,8 @@ def collect_tables(metrics: list[str], curves: list[str], *, out) -> None:
     collect(curves, out_parquet=out.curves, out_csv=out.curves_csv)
 
 
-def make_report(bench: Benchmark, *, metrics: str, curves: str, frames: list[str], out_dir: str | Path) -> None:
+def make_report(bench: Benchmark, *, metrics: str, curves: str, frames: list[str], out_dir: str | Path,
+                loops: list[str] = ()) -> None:
     """Render the benchmark's report with its provenance."""
     from placebench.report import render_report
 
@@ -68,4 +69,6 @@ def make_report(bench: Benchmark, *, metrics: str, curves: str, frames: list[str
         "packages": package_versions(),
         "git_commit": git_commit(),
     }
-    render_report(bench, pd.read_parquet(metrics), pd.read_parquet(curves), provenance=provenance, out_dir=out_dir)
+    loop_table = pd.concat([pd.read_parquet(p) for p in loops], ignore_index=True) if loops else None
+    render_report(bench, pd.read_parquet(metrics), pd.read_parquet(curves), provenance=provenance, out_dir=out_dir,
+                  loops=loop_table)

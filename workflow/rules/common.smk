@@ -4,8 +4,9 @@ from pathlib import Path
 
 from snakemake.utils import validate
 
-from placebench.benchmark import load_benchmark
-from placebench.pipeline import build_case, collect, evaluate, extract_traversal, frame_positions, run_adapter
+from placebench.benchmark import load_benchmark, present_traversals, rate_token
+from placebench.registry import output_name
+from placebench.pipeline import build_case, collect, evaluate, extract_traversal, frame_positions, loop_closure, run_adapter
 from placebench.views import VIEWS
 from placebench.workflow import adapter_label, collect_tables, dataset_available, generate_embedded, make_report
 
@@ -22,6 +23,9 @@ for definition in config["benchmarks"]:
     if reason:
         print(f"placebench: skipping benchmark {bench.name!r}: {reason}")
         continue
+    bench, absent = present_traversals(bench, config["data"][bench.dataset])
+    for traversal in absent:
+        print(f"placebench: benchmark {bench.name!r}: optional traversal {traversal!r} is absent, skipped")
     BENCHMARKS[bench.name] = bench
 
 
@@ -33,7 +37,10 @@ wildcard_constraints:
     benchmark=_alternatives(BENCHMARKS),
     protocol=_alternatives(p for b in BENCHMARKS.values() for p in b.protocols),
     pair=_alternatives(c.pair for b in BENCHMARKS.values() for c in b.cases()),
-    adapter=_alternatives(a for b in BENCHMARKS.values() for a in b.adapter_outputs),
+    adapter=_alternatives(
+        [a for b in BENCHMARKS.values() for a in b.adapter_outputs]
+        + [output_name(a) for b in BENCHMARKS.values() if b.loop_closure for a in b.loop_closure["adapters"]]
+    ),
     traversal=_alternatives(t for b in BENCHMARKS.values() for t in b.traversals),
     rate=r"[0-9.]+fps",
     view=_alternatives(VIEWS),
@@ -116,6 +123,7 @@ def report_inputs(wildcards):
         "metrics": f"results/tables/{bench.name}/metrics.parquet",
         "curves": f"results/tables/{bench.name}/curves.parquet",
         "frames": frames,
+        "loops": loop_targets(bench),
     }
 
 
@@ -128,3 +136,28 @@ def evaluation_labels(wildcards):
         "adapter": wildcards.adapter,
         "label": adapter_label(adapter_spec(wildcards)),
     }
+
+
+def loop_targets(bench):
+    if not bench.loop_closure:
+        return []
+    return [
+        f"results/loops/{bench.name}/{traversal}/{output_name(spec)}.parquet"
+        for traversal in bench.loop_closure["traversals"]
+        if traversal in bench.traversals
+        for spec in bench.loop_closure["adapters"]
+    ]
+
+
+def loop_inputs(wildcards):
+    bench = BENCHMARKS[wildcards.benchmark]
+    rate = rate_token(bench.frames["fps"])
+    inputs = {"frames": f"results/frames/{bench.name}/{wildcards.traversal}/{rate}.parquet"}
+    if bench.ground_truth["kind"] == "position":
+        inputs["positions"] = f"results/positions/{bench.name}/{wildcards.traversal}/{rate}.parquet"
+    return inputs
+
+
+def loop_adapter_spec(wildcards):
+    bench = BENCHMARKS[wildcards.benchmark]
+    return {output_name(spec): spec for spec in bench.loop_closure["adapters"]}[wildcards.adapter]

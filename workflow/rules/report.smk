@@ -18,4 +18,4 @@ rule report:
         "logs/reports/{benchmark}.log",
     run:
         make_report(BENCHMARKS[wildcards.benchmark], metrics=input.metrics, curves=input.curves,
-                    frames=input.frames, out_dir=Path(output.md).parent)
+                    frames=input.frames, loops=input.loops, out_dir=Path(output.md).parent)
