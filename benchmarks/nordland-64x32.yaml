@@ -49,6 +49,7 @@ experiments:
       sequence search recover what SAD loses when the view shifts?
     adapters: [seqslam, sad, hog, seq(sad), seq(hog)]
 loop_closure:
-  traversals: [summer]
+  # summer alone, and summer followed by winter: the route revisited in another season
+  sequences: [[summer], [summer, winter]]
   adapters: [sad, hog]
-  exclusion_frames: 600
+  exclusion_frames: 60

@@ -112,6 +112,13 @@ class Benchmark:
         marked = [name for name in season if self.protocols[name].get("ranked")]
         return (marked or season or list(self.protocols))[0]
 
+    def loop_sequences(self) -> dict[str, list[str]]:
+        """Loop-closure sequences by name (``summer+winter``), only those whose traversals are all present."""
+        if not self.loop_closure:
+            return {}
+        return {"+".join(seq): list(seq) for seq in self.loop_closure["sequences"]
+                if all(t in self.traversals for t in seq)}
+
     def frame_rates(self, traversal: str) -> list[str]:
         """File-name rate tokens at which ``traversal``'s frames are needed."""
         rates = {case.rate for case in self.cases() if traversal in (case.db_traversal, case.query_traversal)}
@@ -232,9 +239,10 @@ def _check_references(bench: Benchmark) -> None:
             raise InputError(path, f"experiment {experiment!r} names adapters not in the benchmark's adapters: "
                                    f"{', '.join(unlisted)}")
     if bench.loop_closure:
-        for traversal in bench.loop_closure["traversals"]:
-            if traversal not in bench.traversals:
-                raise InputError(path, f"loop_closure names unknown traversal {traversal!r}")
+        for sequence in bench.loop_closure["sequences"]:
+            for traversal in sequence:
+                if traversal not in bench.traversals:
+                    raise InputError(path, f"loop_closure names unknown traversal {traversal!r}")
         for spec in bench.loop_closure["adapters"]:
             try:
                 adapter = make_adapter(spec)

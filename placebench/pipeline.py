@@ -225,29 +225,44 @@ def collect(parts: list[str | Path], *, out_parquet: str | Path, out_csv: str | 
 # -- loop closure --------------------------------------------------------------------------------
 
 
-def loop_closure(bench: Benchmark, traversal: str, adapter_spec: str, *, frames: str | Path,
-                 positions: str | Path | None, out_metrics: str | Path, out_figure: str | Path) -> None:
-    """Self-similarity picture of one traversal and, where positions exist, loop-closure metrics."""
-    from placebench.gps import local_xy
+def loop_closure(bench: Benchmark, sequence: str, adapter_spec: str, *, frames: list[str | Path],
+                 positions: list[str | Path] = (), out_metrics: str | Path, out_figure: str | Path) -> None:
+    """Self-similarity picture of a sequence of traversals and loop-closure metrics.
+
+    ``frames`` (and, for ground truth by position, ``positions``) list the sequence's traversals in order.
+    """
     from placebench.loops import loop_closure_proposals, loop_ground_truth, self_similarity_figure
 
     adapter = make_adapter(adapter_spec)
-    table = read_frame_table(frames)
-    distances = adapter.distance_matrix(table.images, table.images)
+    tables = [read_frame_table(path) for path in frames]
+    images = np.concatenate([t.images for t in tables])
+    distances = adapter.distance_matrix(images, images)
     exclusion = int(bench.loop_closure["exclusion_frames"])
-    self_similarity_figure(distances, path=out_figure,
-                           title=f"{bench.name} {traversal}: {adapter.label} self-similarity")
-    row = {"benchmark": bench.name, "traversal": traversal, "adapter": output_name(adapter_spec),
-           "label": adapter.label, "exclusion_frames": exclusion, "n_frames": len(table)}
-    if positions is not None:
-        frame = pd.read_parquet(positions)
-        origin = _first_valid(frame, source=positions)
-        xy = np.column_stack(local_xy(frame["lat_deg"].to_numpy(), frame["lon_deg"].to_numpy(), origin_deg=origin))
-        truth = loop_ground_truth(xy, table.frame_index, radius_m=float(bench.ground_truth["radius_m"]),
-                                  exclusion_frames=exclusion)
-        proposals = loop_closure_proposals(distances, table.frame_index, exclusion_frames=exclusion)
-        curve = metrics.pr_curve(proposals, truth)
+    self_similarity_figure(distances, path=out_figure, title=f"{sequence}: {adapter.label} self-similarity")
+    row = {"benchmark": bench.name, "sequence": sequence, "adapter": output_name(adapter_spec),
+           "label": adapter.label, "exclusion_frames": exclusion, "n_frames": len(images)}
+    place = _sequence_places(bench, tables, positions)
+    if place is not None:
+        xy, radius = place
+        truth = loop_ground_truth(xy, radius_m=radius, exclusion_frames=exclusion)
+        curve = metrics.pr_curve(loop_closure_proposals(distances, exclusion_frames=exclusion), truth)
         row.update({"frames_with_revisit": curve.n_positive, "auc_pr": metrics.auc_pr(curve),
                     "recall_at_100_precision": metrics.recall_at_full_precision(curve),
                     "f1_max": metrics.f1_max(curve)})
     write_table(pd.DataFrame([row]), out_metrics)
+
+
+def _sequence_places(bench, tables, positions):
+    """(xy (n, 2), radius) of a sequence's frames, or None where the benchmark has no place ground truth."""
+    spec = bench.ground_truth
+    if spec["kind"] == "frame_sync":
+        index = np.concatenate([t.frame_index for t in tables]).astype(np.float64)
+        return np.column_stack([index, np.zeros_like(index)]), float(spec["tolerance_frames"])
+    if spec["kind"] != "position":
+        return None
+    from placebench.gps import local_xy
+
+    frame = pd.concat([pd.read_parquet(path) for path in positions], ignore_index=True)
+    origin = _first_valid(frame, source=positions[0])
+    xy = np.column_stack(local_xy(frame["lat_deg"].to_numpy(), frame["lon_deg"].to_numpy(), origin_deg=origin))
+    return xy, float(spec["radius_m"])

@@ -228,17 +228,18 @@ def _protocol_text(bench: Benchmark, protocol: str) -> str:
 def _loop_section(bench: Benchmark, loops: pd.DataFrame) -> Section:
     exclusion = bench.loop_closure["exclusion_frames"]
     has_truth = "auc_pr" in loops.columns
-    text = (f"Each frame proposes the most similar earlier frame as a loop closure, ignoring the last {exclusion} "
-            "frame indices; sweeping a threshold on the distance gives precision and recall. ")
-    text += (f"A proposal is correct when the two frames lie within {bench.ground_truth['radius_m']:g} m."
-             if has_truth else "This benchmark has no positions, so only the self-similarity matrices are shown.")
-    columns = [c for c in ("traversal", "label", "n_frames", "frames_with_revisit", "auc_pr",
+    text = ("A sequence is one traversal, or traversals driven one after the other (a+b: the route revisited in "
+            f"another condition). Each frame proposes the most similar earlier frame as a loop closure, ignoring the "
+            f"last {exclusion} frames; sweeping a threshold on the distance gives precision and recall. ")
+    text += (f"A proposal is correct when the two frames show the same place: {_describe_ground_truth(bench)}."
+             if has_truth else "This benchmark has no place ground truth, so only the self-similarity matrices are shown.")
+    columns = [c for c in ("sequence", "label", "n_frames", "frames_with_revisit", "auc_pr",
                            "recall_at_100_precision", "f1_max") if c in loops.columns]
     section = Section("Loop closure", text, table=loops[columns].rename(columns={"label": "adapter", **METRIC_LABELS}))
-    section.notes = [f"self-similarity matrix: loops/{row.traversal}-{row.adapter}.png" for row in loops.itertuples()]
-    first = loops.iloc[0]
-    section.figure = f"loops/{first['traversal']}-{first['adapter']}.png"
-    section.caption = (f"Self-similarity matrix of the {first['traversal']} traversal with {first['label']} "
+    section.notes = [f"self-similarity matrix: loops/{row.sequence}-{row.adapter}.png" for row in loops.itertuples()]
+    first = loops.iloc[-1]
+    section.figure = f"loops/{first['sequence']}-{first['adapter']}.png"
+    section.caption = (f"Self-similarity matrix of the sequence {first['sequence']} with {first['label']} "
                        "(distance between every pair of frames; an off-diagonal valley is a revisit).")
     return section
 

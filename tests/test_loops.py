@@ -10,7 +10,7 @@ def test_proposals_skip_recent_frames_and_the_first_ones():
         [5, 3, 0, 4],
         [2, 9, 4, 0],
     ], dtype=np.float32)
-    found = loop_closure_proposals(distances, np.arange(4), exclusion_frames=1)
+    found = loop_closure_proposals(distances, exclusion_frames=1)
     # frame 0 and 1 have no allowed earlier frame; frame 2 may use 0 only; frame 3 may use 0 or 1
     np.testing.assert_array_equal(found.matched_db_index, [-1, -1, 0, 0])
     np.testing.assert_array_equal(found.score[2:], [5, 2])
@@ -20,8 +20,8 @@ def test_proposals_skip_recent_frames_and_the_first_ones():
 def test_loop_ground_truth_needs_revisit_outside_the_window():
     # a route that comes back to its start: frames 0 and 5 at the same place, 1 and 2 close together
     xy = np.array([[0, 0], [10, 0], [12, 0], [50, 0], [np.nan, np.nan], [1, 0]], dtype=float)
-    gt = loop_ground_truth(xy, np.arange(6), radius_m=3, exclusion_frames=2)
+    gt = loop_ground_truth(xy, radius_m=3, exclusion_frames=2)
     np.testing.assert_array_equal(gt.query_pos, [5])
     np.testing.assert_array_equal(gt.db_pos, [0])
-    wide = loop_ground_truth(xy, np.arange(6), radius_m=3, exclusion_frames=0)
+    wide = loop_ground_truth(xy, radius_m=3, exclusion_frames=0)
     assert set(zip(wide.query_pos, wide.db_pos)) == {(2, 1), (5, 0)}

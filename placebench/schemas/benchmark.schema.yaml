@@ -103,8 +103,14 @@ properties:
     description: self-similarity of traversals and precision-recall of loop-closure proposals
     type: object
     additionalProperties: false
-    required: [traversals, adapters]
+    required: [sequences, adapters]
     properties:
-      traversals: {type: array, minItems: 1, items: {type: string}}
+      sequences:
+        description: >
+          each a traversal, or traversals driven one after the other (a route revisited in
+          another condition); named by joining the traversal names with '+'
+        type: array
+        minItems: 1
+        items: {type: array, minItems: 1, items: {type: string}}
       adapters: {type: array, minItems: 1, items: {type: string}}
-      exclusion_frames: {type: integer, minimum: 0, default: 30, description: "frames closer than this in frame index are never loop closures"}
+      exclusion_frames: {type: integer, minimum: 0, default: 30, description: "frames closer than this in the sequence are never loop closures"}

@@ -44,6 +44,7 @@ wildcard_constraints:
     traversal=_alternatives(t for b in BENCHMARKS.values() for t in b.traversals),
     rate=r"[0-9.]+fps",
     view=_alternatives(VIEWS),
+    sequence=_alternatives(s for b in BENCHMARKS.values() for s in b.loop_sequences()),
 
 
 def data_dir(bench):
@@ -139,12 +140,9 @@ def evaluation_labels(wildcards):
 
 
 def loop_targets(bench):
-    if not bench.loop_closure:
-        return []
     return [
-        f"results/loops/{bench.name}/{traversal}/{output_name(spec)}.parquet"
-        for traversal in bench.loop_closure["traversals"]
-        if traversal in bench.traversals
+        f"results/loops/{bench.name}/{sequence}/{output_name(spec)}.parquet"
+        for sequence in bench.loop_sequences()
         for spec in bench.loop_closure["adapters"]
     ]
 
@@ -152,9 +150,10 @@ def loop_targets(bench):
 def loop_inputs(wildcards):
     bench = BENCHMARKS[wildcards.benchmark]
     rate = rate_token(bench.frames["fps"])
-    inputs = {"frames": f"results/frames/{bench.name}/{wildcards.traversal}/{rate}.parquet"}
+    traversals = bench.loop_sequences()[wildcards.sequence]
+    inputs = {"frames": [f"results/frames/{bench.name}/{t}/{rate}.parquet" for t in traversals]}
     if bench.ground_truth["kind"] == "position":
-        inputs["positions"] = f"results/positions/{bench.name}/{wildcards.traversal}/{rate}.parquet"
+        inputs["positions"] = [f"results/positions/{bench.name}/{t}/{rate}.parquet" for t in traversals]
     return inputs
 
 

@@ -5,8 +5,8 @@ rule loop_closure:
     input:
         unpack(loop_inputs),
     output:
-        metrics="results/loops/{benchmark}/{traversal}/{adapter}.parquet",
-        figure=f"{REPORTS}/{{benchmark}}/loops/{{traversal}}-{{adapter}}.png",
+        metrics="results/loops/{benchmark}/{sequence}/{adapter}.parquet",
+        figure=f"{REPORTS}/{{benchmark}}/loops/{{sequence}}-{{adapter}}.png",
     params:
         spec=loop_adapter_spec,
     threads: 2
@@ -14,10 +14,10 @@ rule loop_closure:
         mem_mb=4000,
         runtime=30,
     log:
-        "logs/loops/{benchmark}/{traversal}/{adapter}.log",
+        "logs/loops/{benchmark}/{sequence}/{adapter}.log",
     run:
         loop_closure(
-            BENCHMARKS[wildcards.benchmark], wildcards.traversal, params.spec,
-            frames=input.frames, positions=input.get("positions"),
+            BENCHMARKS[wildcards.benchmark], wildcards.sequence, params.spec,
+            frames=input.frames, positions=input.get("positions", []),
             out_metrics=output.metrics, out_figure=output.figure,
         )
