@@ -191,6 +191,16 @@ def test_midnight_rollover_adds_a_day(tmp_path: Path) -> None:
     assert nonzero(log.counts) == {"midnight_rollover": 1}
 
 
+def test_a_step_back_across_midnight_is_backwards(tmp_path: Path) -> None:
+    path = write_log(
+        tmp_path / "night.csv",
+        ["23595900,6000000,1000000,0,0,0", "1000,6000001,1000000,0,0,0", "23595950,6000002,1000000,0,0,0", "1100,6000003,1000000,0,0,0"],
+    )
+    log = read_quietly(path)  # 23:59:59, 00:00:10, 23:59:59.50 (back), 00:00:11
+    np.testing.assert_array_equal(log.time_s, [86399, 86410, 86411])
+    assert nonzero(log.counts) == {"midnight_rollover": 1, "backwards_time": 1, "gap": 1}
+
+
 def test_a_short_step_back_is_not_a_rollover(tmp_path: Path) -> None:
     path = write_log(tmp_path / "back.csv", ["12000000,6000000,1000000,0,0,0", "2000000,6000001,1000000,0,0,0"])
     log = read_quietly(path)  # 12:00 then 02:00: ten hours back, a wrong clock, not midnight
@@ -230,6 +240,13 @@ def test_metric_positions_agree_with_geodesic_distance(gapped_log) -> None:
     np.testing.assert_allclose(positions.y_m, metres, rtol=1e-9, atol=1e-6)
     # one hundred-thousandth of a degree of latitude at 60 N is about 1.1 m
     assert positions.y_m[1] == pytest.approx(1.116, abs=0.01)
+
+    # 470 km from the origin (Trondheim to Bodo), short distances stay within 0.1 % of geodesic
+    geod = pyproj.Geod(ellps="WGS84")
+    for dlat, dlon in ((0.0, 0.0002), (0.0001, 0.0), (0.0001, 0.0001)):
+        x, y = local_xy(np.array([67.28, 67.28 + dlat]), np.array([14.40, 14.40 + dlon]), origin_deg=(63.43678, 10.40109))
+        _, _, true_m = geod.inv(14.40, 67.28, 14.40 + dlon, 67.28 + dlat)
+        assert np.hypot(x[1] - x[0], y[1] - y[0]) == pytest.approx(true_m, rel=1e-3)
 
     x, y = local_xy(np.array([60.0, 60.0]), np.array([10.0, 10.001]), origin_deg=(60.0, 10.0))
     assert x[1] > 0 and x[1] == pytest.approx(55.8, abs=0.1)  # east, 0.001 deg of longitude at 60 N
