@@ -62,12 +62,24 @@ def extract_traversal(bench: Benchmark, traversal: str, rate: str, *, data_dir: 
     write_frame_table(table, out)
 
 
+def video_clock(traversal: str, spec: dict, *, card: str | Path | None) -> float:
+    """GPS time of day (s) at the video's t = 0: given in the definition, or read from a data card."""
+    if card is None:
+        return float(spec.get("gps_clock_at_video_start_s", 0.0))
+    try:
+        return float(json.loads(Path(card).read_text())["traversals"][traversal]["t0_clock_s"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise InputError(card, f"no traversals.{traversal}.t0_clock_s in the data card ({exc})") from exc
+
+
 def frame_positions(frames: str | Path, gps: str | Path, *, clock_at_video_start_s: float, max_gap_s: float,
                     out: str | Path) -> None:
     """Latitude and longitude of every frame, interpolated from the GPS log (NaN in gaps)."""
     from placebench.gps import interpolate_positions, read_gps_log
 
     table = read_frame_table(frames)
+    if len(table) == 0:
+        raise InputError(frames, "traversal has no frames")
     log = read_gps_log(gps)
     positions = interpolate_positions(log, table.timestamp_s + clock_at_video_start_s, max_gap_s=max_gap_s)
     frame = pd.DataFrame(

@@ -9,7 +9,7 @@ import pandas as pd
 
 from placebench.benchmark import Benchmark
 from placebench.frametable import read_frame_table
-from placebench.pipeline import collect
+from placebench.pipeline import collect, frame_positions, video_clock
 from placebench.provenance import git_commit, package_versions
 from placebench.registry import make_adapter, output_name
 
@@ -35,6 +35,13 @@ def generate_embedded(out_dir: str | Path, *, seed: int, duration_s: float | Non
 
     options = {} if duration_s is None else {"duration_s": duration_s}
     generate_embedded_dataset(out_dir, seed=seed, **options)
+
+
+def traversal_positions(traversal: str, spec: dict, *, frames: str, gps: str, card: str | None, max_gap_s: float,
+                        out: str) -> None:
+    """Frame positions of one traversal, its video clock taken from the definition or the data card."""
+    clock = video_clock(traversal, spec, card=card)
+    frame_positions(frames, gps, clock_at_video_start_s=clock, max_gap_s=max_gap_s, out=out)
 
 
 def adapter_label(spec: str) -> str:

@@ -28,6 +28,11 @@ properties:
         gps_clock_at_video_start_s:
           type: number
           description: GPS time of day (seconds since midnight) at the video's t = 0
+        gps_clock_card:
+          type: string
+          description: >
+            instead of gps_clock_at_video_start_s: a JSON data card, relative to the dataset folder,
+            holding traversals.<name>.t0_clock_s (the embedded dataset's dataset.json)
         optional:
           type: boolean
           description: skip this traversal (and its pairs) when its data is absent

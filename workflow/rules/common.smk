@@ -6,9 +6,11 @@ from snakemake.utils import validate
 
 from placebench.benchmark import load_benchmark, present_traversals, rate_token
 from placebench.registry import output_name
-from placebench.pipeline import build_case, collect, evaluate, extract_traversal, frame_positions, loop_closure, run_adapter
+from placebench.pipeline import build_case, evaluate, extract_traversal, loop_closure, run_adapter
 from placebench.views import VIEWS
-from placebench.workflow import adapter_label, collect_tables, dataset_available, generate_embedded, make_report
+from placebench.workflow import (
+    adapter_label, collect_tables, dataset_available, generate_embedded, make_report, traversal_positions,
+)
 
 
 validate(config, schema="../schemas/config.schema.yaml")
@@ -61,14 +63,20 @@ def traversal_source(wildcards):
     return str(data_dir(bench) / (spec.get("video") or spec["images"]))
 
 
-def traversal_gps(wildcards):
+def positions_inputs(wildcards):
     bench = BENCHMARKS[wildcards.benchmark]
-    return str(data_dir(bench) / bench.traversals[wildcards.traversal]["gps"])
+    spec = bench.traversals[wildcards.traversal]
+    inputs = {
+        "frames": f"results/frames/{bench.name}/{wildcards.traversal}/{wildcards.rate}.parquet",
+        "gps": str(data_dir(bench) / spec["gps"]),
+    }
+    if "gps_clock_card" in spec:
+        inputs["card"] = str(data_dir(bench) / spec["gps_clock_card"])
+    return inputs
 
 
-def gps_clock(wildcards):
-    spec = BENCHMARKS[wildcards.benchmark].traversals[wildcards.traversal]
-    return spec.get("gps_clock_at_video_start_s", 0.0)
+def traversal_spec(wildcards):
+    return BENCHMARKS[wildcards.benchmark].traversals[wildcards.traversal]
 
 
 def gps_max_gap(wildcards):

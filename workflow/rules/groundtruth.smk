@@ -3,12 +3,11 @@
 
 rule positions:
     input:
-        frames="results/frames/{benchmark}/{traversal}/{rate}.parquet",
-        gps=traversal_gps,
+        unpack(positions_inputs),
     output:
         "results/positions/{benchmark}/{traversal}/{rate}.parquet",
     params:
-        clock=gps_clock,
+        spec=traversal_spec,
         max_gap_s=gps_max_gap,
     threads: 1
     resources:
@@ -17,5 +16,7 @@ rule positions:
     log:
         "logs/positions/{benchmark}/{traversal}/{rate}.log",
     run:
-        frame_positions(input.frames, input.gps, clock_at_video_start_s=params.clock,
-                        max_gap_s=params.max_gap_s, out=output[0])
+        traversal_positions(
+            wildcards.traversal, params.spec, frames=input.frames, gps=input.gps, card=input.get("card"),
+            max_gap_s=params.max_gap_s, out=output[0],
+        )

@@ -1,0 +1,36 @@
+name: embedded
+title: Embedded route in summer, winter and dusk (generated)
+description: >
+  A railway route in Norway rendered by the project (placebench.synth, seed from the config) in
+  three conditions with strong appearance change: summer light, snow with loss of texture, and dusk
+  with a colour cast and sensor noise. Each traversal runs at its own varying speed and stops at a
+  station, so frame index is not place; ground truth comes from each traversal's GPS log. See
+  datasets/embedded.md.
+dataset: embedded
+traversals:
+  summer: {video: summer.mp4, gps: summer.gps.csv, gps_clock_card: dataset.json}
+  winter: {video: winter.mp4, gps: winter.gps.csv, gps_clock_card: dataset.json}
+  dusk: {video: dusk.mp4, gps: dusk.gps.csv, gps_clock_card: dataset.json}
+frames: {fps: 1, width: 64, height: 32}
+ground_truth: {kind: position, radius_m: 15, max_gap_s: 3}
+protocols:
+  seasons:
+    kind: season_pairs
+    ranked: true
+    pairs: [[summer, winter], [summer, dusk], [winter, summer], [winter, dusk], [dusk, summer], [dusk, winter]]
+  alternate:
+    kind: alternate_split
+    traversal: summer
+    fps: 12
+    step_s: 3
+    offsets: ["1/6", "1/3", "1/2", "2/3", "5/6"]
+adapters: [seqslam, sad, hog, seq(sad), seq(hog), seqslam-no-contrast, seqslam-no-patchnorm]
+experiments:
+  ablation:
+    title: Ablation of contrast enhancement and patch normalisation
+    description: SeqSLAM as is, without local contrast enhancement, and without patch normalisation.
+    adapters: [seqslam, seqslam-no-contrast, seqslam-no-patchnorm]
+loop_closure:
+  sequences: [[summer], [summer, winter]]
+  adapters: [sad, hog]
+  exclusion_frames: 30
