@@ -38,6 +38,7 @@ an exact integer in the source time base), not the tick it was given in the outp
 from __future__ import annotations
 
 import math
+import numbers
 import re
 import subprocess
 import tempfile
@@ -154,7 +155,7 @@ def selection_options(fps: float | None) -> dict[str, str]:
     """FFmpeg output options that select frames at ``fps`` (None: every frame), see module doc."""
     if fps is None:
         return {"fps_mode": "passthrough"}
-    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
+    if isinstance(fps, bool) or not (isinstance(fps, numbers.Real) and math.isfinite(fps) and fps > 0):
         raise ValueError(f"fps must be a positive finite number or None, got {fps!r}")
     rate = Fraction(fps).limit_denominator(100_000)
     return {"fps_mode": "vfr", "enc_time_base": f"{rate.denominator}:{rate.numerator}"}
@@ -196,45 +197,25 @@ def extract_frames(
     options = selection_options(fps)
     info = probe_video(video)
     path = Path(video)
-    width, height = size if size is not None else (info.width, info.height)
-    frame_bytes = width * height * 3
-
+    width, height = (int(size[0]), int(size[1])) if size is not None else (info.width, info.height)
+    output_options: dict[str, Any] = {**options, "vf": GREY_FILTER, "f": "rawvideo", "pix_fmt": "rgb24"}
+    if size is not None:
+        output_options["s"] = f"{width}x{height}"
     with tempfile.TemporaryDirectory(prefix="placebench-frames-") as tmp:
         stats_path = Path(tmp) / "stats.txt"
-        log_path = Path(tmp) / "ffmpeg.log"
-        output_options: dict[str, Any] = {**options, "vf": GREY_FILTER, "f": "rawvideo", "pix_fmt": "rgb24"}
-        if size is not None:
-            output_options["s"] = f"{width}x{height}"
         command = (
             ffmpeg.input(_ffmpeg_url(path))["V:0"]
-            .output(
-                "pipe:",
-                stats_enc_pre=_ffmpeg_url(stats_path),
-                stats_enc_pre_fmt=STATS_FORMAT,
-                **output_options,
-            )
+            .output("pipe:", stats_enc_pre=_ffmpeg_url(stats_path), stats_enc_pre_fmt=STATS_FORMAT, **output_options)
             .global_args("-hide_banner", "-nostdin", "-loglevel", "error")
             .compile(cmd=ffmpeg_exe())
         )
-        estimate = _expected_frames(info, fps)
-        chunks = []
-        with open(log_path, "wb") as log, tqdm(
-            total=estimate, unit="frame", desc=path.name, disable=not progress
-        ) as bar:
-            process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=log)
-            try:
-                while block := process.stdout.read(frame_bytes * READ_BATCH):
-                    if len(block) % frame_bytes:
-                        raise InputError(path, "FFmpeg stopped in the middle of a frame")
-                    rgb = np.frombuffer(block, np.uint8).reshape(-1, width, 3)
-                    chunks.append(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).reshape(-1, height, width))
-                    bar.update(len(chunks[-1]))
-                bar.total = bar.n
-            finally:
-                process.stdout.close()
-                returncode = process.wait()
-        errors = log_path.read_text(errors="replace")
+        bar = tqdm(total=_expected_frames(info, fps), unit="frame", desc=path.name, disable=not progress)
+        with bar:
+            chunks, returncode, errors = _read_grey_frames(command, path, width, height, bar)
         stats = stats_path.read_text() if stats_path.exists() else ""
+
+    if "Unrecognized option" in errors:
+        raise RuntimeError(f"this FFmpeg is too old for -fps_mode/-enc_time_base/-stats_enc_pre: {_last_line(errors)}")
 
     n_frames = sum(len(c) for c in chunks)
     if n_frames == 0:
@@ -250,8 +231,8 @@ def extract_frames(
         "tool": "ffmpeg",
         "ffmpeg_version": ffmpeg_version(),
         "paper_command": PAPER_COMMAND,
-        "fps": fps,
-        "size": [width, height] if size is not None else None,
+        "fps": float(fps) if fps is not None else None,
+        "size": [int(width), int(height)] if size is not None else None,
         "filter": GREY_FILTER,
         "ffmpeg_output_options": {key: output_options[key] for key in sorted(output_options)},
         "stream": "0:V:0",
@@ -269,6 +250,33 @@ def extract_frames(
         source_sha256=np.full(n_frames, digest, dtype=object),
         recipe=recipe,
     )
+
+
+def _read_grey_frames(
+    command: list[str], path: Path, width: int, height: int, bar: tqdm
+) -> tuple[list[np.ndarray], int, str]:
+    """Run FFmpeg, reading rgb24 frames from its stdout in batches and converting them to grey.
+
+    Returns the grey batches (each uint8 (k, height, width)), FFmpeg's exit status and its errors.
+    """
+    frame_bytes = width * height * 3
+    chunks: list[np.ndarray] = []
+    with tempfile.TemporaryFile() as log:
+        process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=log)
+        try:
+            while block := process.stdout.read(frame_bytes * READ_BATCH):
+                if len(block) % frame_bytes:
+                    raise InputError(path, "FFmpeg stopped in the middle of a frame")
+                rgb = np.frombuffer(block, np.uint8).reshape(-1, width, 3)
+                chunks.append(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).reshape(-1, height, width))
+                bar.update(len(chunks[-1]))
+            bar.total = bar.n
+        finally:
+            process.stdout.close()
+            returncode = process.wait()
+        log.seek(0)
+        errors = log.read().decode(errors="replace")
+    return chunks, returncode, errors
 
 
 def _expected_frames(info: VideoInfo, fps: float | None) -> int | None:

@@ -218,6 +218,11 @@ def test_table_file_round_trips_and_is_byte_identical(ramp_video: Path, tmp_path
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.parquet", "b.parquet"]
 
 
+def test_numpy_options_are_accepted(ramp_video: Path) -> None:
+    table = extract_frames(ramp_video, fps=np.int64(1), size=(np.int64(64), np.int64(32)))
+    assert len(table) == 5 and table.recipe["fps"] == 1.0 and table.recipe["size"] == [64, 32]
+
+
 def test_progress_bar_counts_frames(ramp_video: Path, capsys) -> None:
     extract_frames(ramp_video, fps=1.0, progress=True)
     assert "5/5" in capsys.readouterr().err
@@ -264,7 +269,7 @@ def test_video_stream_without_frames_is_an_empty_traversal(tmp_path: Path) -> No
     assert_input_error(video, tmp_path, "yields no frames")
 
 
-@pytest.mark.parametrize("fps", [0, -1.0, math.inf, math.nan, "1"])
+@pytest.mark.parametrize("fps", [0, -1.0, math.inf, math.nan, "1", True])
 def test_bad_rate_is_rejected(fps) -> None:
     with pytest.raises(ValueError, match="fps"):
         selection_options(fps)
