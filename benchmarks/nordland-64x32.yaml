@@ -53,3 +53,6 @@ loop_closure:
   sequences: [[summer], [summer, winter]]
   adapters: [sad, hog]
   exclusion_frames: 60
+route_map:
+  dataset: nordland-gps
+  logs: {spring: spring.csv, summer: summer.csv, fall: fall.csv, winter: winter.csv}

@@ -6,6 +6,7 @@ benchmarks:
 data:
   embedded: resources/embedded
   nordland-64x32: ../shared/data/nordland-64x32
+  nordland-gps: ../shared/data/nordland-gps
 embedded:
   seed: 2013
 reports: reports

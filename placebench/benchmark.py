@@ -60,6 +60,7 @@ class Benchmark:
     source: Path
     experiments: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
     loop_closure: dict[str, Any] | None = None
+    route_map: dict[str, Any] | None = None
 
     @property
     def adapter_outputs(self) -> tuple[str, ...]:
@@ -197,6 +198,7 @@ def load_benchmark(path: str | Path) -> Benchmark:
         source=path,
         experiments=raw.get("experiments", {}),
         loop_closure=({"exclusion_frames": 30, **raw["loop_closure"]} if "loop_closure" in raw else None),
+        route_map=raw.get("route_map"),
     )
     _check_references(bench)
     return bench

@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from placebench.benchmark import Benchmark
-from placebench.frametable import read_frame_table
+from placebench.frametable import read_frame_table, sha256_file
 from placebench.pipeline import collect, frame_positions, video_clock
 from placebench.provenance import git_commit, package_versions
 from placebench.registry import make_adapter, output_name
@@ -55,7 +55,7 @@ def collect_tables(metrics: list[str], curves: list[str], *, out) -> None:
 
 
 def make_report(bench: Benchmark, *, metrics: str, curves: str, frames: list[str], out_dir: str | Path,
-                loops: list[str] = ()) -> None:
+                loops: list[str] = (), route_logs: dict[str, str] | None = None) -> None:
     """Render the benchmark's report with its provenance."""
     from placebench.report import render_report
 
@@ -76,6 +76,19 @@ def make_report(bench: Benchmark, *, metrics: str, curves: str, frames: list[str
         "packages": package_versions(),
         "git_commit": git_commit(),
     }
+    extra = []
+    if route_logs:
+        from placebench.report import Section
+        from placebench.routemap import route_map
+
+        counts = route_map(route_logs, out_figure=Path(out_dir) / "route_map.png", title=f"{bench.title}: GPS logs")
+        extra.append(Section(
+            "Route map", "The GPS logs overlaid; tracks are broken where a log has a gap over 60 s (tunnels, outages). "
+            "Every defect of each log is counted below and none invents a position (docs/gps.md).",
+            table=counts, figure="route_map.png", caption=f"GPS tracks of {', '.join(route_logs)} (latitude against "
+                                                          "longitude, WGS84 degrees)."))
+        for name, path in route_logs.items():
+            provenance["inputs"][str(path)] = sha256_file(path)
     loop_table = pd.concat([pd.read_parquet(p) for p in loops], ignore_index=True) if loops else None
     render_report(bench, pd.read_parquet(metrics), pd.read_parquet(curves), provenance=provenance, out_dir=out_dir,
-                  loops=loop_table)
+                  loops=loop_table, extra_sections=extra)

@@ -104,6 +104,14 @@ properties:
         title: {type: string}
         description: {type: string}
         adapters: {type: array, minItems: 1, items: {type: string}}
+  route_map:
+    description: GPS logs drawn on one map in the report (with a table of their defects)
+    type: object
+    additionalProperties: false
+    required: [dataset, logs]
+    properties:
+      dataset: {type: string, description: key of config `data` holding the logs}
+      logs: {type: object, minProperties: 1, additionalProperties: {type: string}}
   loop_closure:
     description: self-similarity of traversals and precision-recall of loop-closure proposals
     type: object

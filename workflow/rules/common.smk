@@ -133,7 +133,21 @@ def report_inputs(wildcards):
         "curves": f"results/tables/{bench.name}/curves.parquet",
         "frames": frames,
         "loops": loop_targets(bench),
+        "route_logs": list(route_logs(bench).values()),
     }
+
+
+def route_logs(bench):
+    """The route map's logs, name -> path, or none when the map's dataset is not configured."""
+    spec = bench.route_map
+    folder = config["data"].get(spec["dataset"]) if spec else None
+    if not folder or not Path(folder).is_dir():
+        return {}
+    return {name: str(Path(folder) / file) for name, file in spec["logs"].items()}
+
+
+def report_route_logs(wildcards):
+    return route_logs(BENCHMARKS[wildcards.benchmark])
 
 
 def evaluation_labels(wildcards):

@@ -10,6 +10,8 @@ rule report:
         leaderboard=f"{REPORTS}/{{benchmark}}/leaderboard.csv",
         crop_shift=f"{REPORTS}/{{benchmark}}/crop_shift.csv",
         provenance=f"{REPORTS}/{{benchmark}}/provenance.json",
+    params:
+        route_logs=report_route_logs,
     threads: 1
     resources:
         mem_mb=2000,
@@ -18,4 +20,5 @@ rule report:
         "logs/reports/{benchmark}.log",
     run:
         make_report(BENCHMARKS[wildcards.benchmark], metrics=input.metrics, curves=input.curves,
-                    frames=input.frames, loops=input.loops, out_dir=Path(output.md).parent)
+                    frames=input.frames, loops=input.loops, route_logs=params.route_logs,
+                    out_dir=Path(output.md).parent)
