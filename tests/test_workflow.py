@@ -1,0 +1,85 @@
+"""The whole workflow, end to end, on a tiny configuration of the embedded dataset."""
+
+from __future__ import annotations
+
+import shutil
+
+import pandas as pd
+import pytest
+from workflow_helpers import TINY_BENCHMARK, make_project, snakemake
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory) -> Path:
+    root = make_project(tmp_path_factory.mktemp("run1"))
+    result = snakemake(root, "all")
+    assert result.returncode == 0, result.stderr[-4000:]
+    return root
+
+
+def test_report_ranks_adapters_with_real_numbers(tiny_run):
+    board = pd.read_csv(tiny_run / "reports/tiny/leaderboard.csv")
+    assert set(board["adapter"]) == {"seqslam", "sad"}
+    assert list(board["rank"]) == [1, 2]
+    assert board["AUC-PR"].between(0, 1).all()
+    crops = [c for c in board.columns if c.startswith("R@1 crop")]
+    assert len(crops) == 5
+    metrics = pd.read_csv(tiny_run / "results/tables/tiny/metrics.csv")
+    assert set(metrics["view"]) == {"full", "crop48-s0", "crop48-s1", "crop48-s2", "crop48-s4", "crop48-s6",
+                                    "offset40"}
+    seasons = metrics[(metrics["protocol"] == "seasons") & (metrics["view"] == "full")]
+    # the route is recognisable: every adapter beats chance (1 / number of database frames) by far
+    assert (seasons["recall_at_1"] > 0.2).all(), seasons[["pair", "adapter", "recall_at_1"]]
+    alternate = metrics[metrics["protocol"] == "alternate"]
+    assert set(alternate["pair"]) == {"summer-o1of3", "summer-o2of3"}
+    report = (tiny_run / "reports/tiny/report.md").read_text()
+    for heading in ("## Leaderboard", "## Viewpoint test", "## Precision-recall", "## Loop closure", "## Provenance"):
+        assert heading in report
+    html = (tiny_run / "reports/tiny/report.html").read_text()
+    assert "<table" in html and "crop_shift.png" in html
+
+
+def test_rerun_does_nothing(tiny_run):
+    result = snakemake(tiny_run, "all", "--dry-run")
+    assert result.returncode == 0
+    assert "Nothing to be done" in result.stdout + result.stderr
+
+
+def test_two_clean_runs_give_identical_tables(tiny_run, tmp_path):
+    second = make_project(tmp_path / "run2")
+    result = snakemake(second, "all")
+    assert result.returncode == 0, result.stderr[-4000:]
+    tables = sorted(p.relative_to(tiny_run) for p in (tiny_run / "results/tables").rglob("*") if p.is_file())
+    tables += sorted(p.relative_to(tiny_run) for p in (tiny_run / "reports").rglob("*.csv"))
+    assert tables
+    for path in tables:
+        assert (tiny_run / path).read_bytes() == (second / path).read_bytes(), path
+
+
+def test_interrupted_run_finishes_identically(tiny_run, tmp_path):
+    root = make_project(tmp_path / "run3")
+    shutil.copytree(tiny_run / "resources", root / "resources")
+    shutil.copytree(tiny_run / "results", root / "results")
+    shutil.copytree(tiny_run / "reports", root / "reports")
+    # an interrupted run: some outputs lost, others left
+    for path in list((root / "results/matches").rglob("*.parquet"))[::3] + [root / "results/tables/tiny/metrics.csv"]:
+        path.unlink()
+    result = snakemake(root, "all", "--rerun-incomplete")
+    assert result.returncode == 0, result.stderr[-4000:]
+    for path in (tiny_run / "results/tables/tiny").iterdir():
+        assert path.read_bytes() == (root / "results/tables/tiny" / path.name).read_bytes(), path.name
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"protocols": {"s": {"kind": "season_pairs", "pairs": [["summer", "autumn"]]}}}, "unknown traversal 'autumn'"),
+        ({"adapters": ["sad", "netvlad-nonexistent"]}, "unknown adapter 'netvlad-nonexistent'"),
+    ],
+)
+def test_bad_benchmark_definition_fails_cleanly(tmp_path, change, message):
+    root = make_project(tmp_path / "bad", benchmark={**TINY_BENCHMARK, **change})
+    result = snakemake(root, "all")
+    assert result.returncode != 0
+    assert message in result.stderr + result.stdout
+    assert "tiny.yaml" in result.stderr + result.stdout
+    assert not (root / "results").exists() and not (root / "reports").exists()

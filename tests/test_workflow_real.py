@@ -1,0 +1,68 @@
+"""The workflow on the real data beside the project (skipped when ../shared is absent).
+
+A reduced configuration of the paper experiments: the Nordland summer/winter thumbnails with the
+faithful SeqSLAM, a single-image baseline and one sequence-search variant, the Corridor dataset
+and the real camera clip. The faithful SeqSLAM's numbers must agree with the original's
+yardsticks (../shared/golden/README.md): the fraction of matched queries within +-1 frame on the
+full images and on every crop shift.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+import yaml
+
+from workflow_helpers import REPO, snakemake
+
+# ../shared/golden/README.md
+YARDSTICKS = {"full": 0.649, "crop48-s0": 0.637, "crop48-s1": 0.595, "crop48-s2": 0.461, "crop48-s4": 0.243,
+              "crop48-s6": 0.120}
+
+
+@pytest.fixture(scope="module")
+def real_run(tmp_path_factory, request):
+    shared = request.getfixturevalue("shared_dir")
+    root = tmp_path_factory.mktemp("real")
+    (root / "benchmarks").mkdir()
+    nordland = yaml.safe_load((REPO / "benchmarks/nordland-64x32.yaml").read_text())
+    nordland["adapters"] = ["seqslam", "sad", "seq(hog)", "seqslam-no-contrast"]
+    nordland["experiments"] = {"ablation": {"title": "Ablation (reduced)", "adapters": ["seqslam", "seqslam-no-contrast"]}}
+    nordland["loop_closure"] = {"sequences": [["summer", "winter"]], "adapters": ["sad"], "exclusion_frames": 60}
+    (root / "benchmarks/nordland.yaml").write_text(yaml.safe_dump(nordland, sort_keys=False))
+    for name in ("corridor", "gopro-clip"):
+        (root / f"benchmarks/{name}.yaml").write_text((REPO / f"benchmarks/{name}.yaml").read_text())
+    data = shared / "data"
+    config = {
+        "benchmarks": ["benchmarks/nordland.yaml", "benchmarks/corridor.yaml", "benchmarks/gopro-clip.yaml"],
+        "data": {"nordland-64x32": str(data / "nordland-64x32"), "nordland-gps": str(data / "nordland-gps"),
+                 "corridor": str(data / "corridor"), "gopro-clip": str(data / "video")},
+        "reports": "reports",
+    }
+    (root / "config").mkdir()
+    (root / "config/config.yaml").write_text(yaml.safe_dump(config))
+    result = snakemake(root, "all")
+    assert result.returncode == 0, result.stderr[-4000:]
+    return root
+
+
+def test_faithful_seqslam_meets_the_original_yardsticks(real_run):
+    metrics = pd.read_csv(real_run / "results/tables/nordland-64x32/metrics.csv")
+    seqslam = metrics[(metrics["adapter"] == "seqslam") & (metrics["pair"] == "summer-winter")]
+    for view, expected in YARDSTICKS.items():
+        found = seqslam[seqslam["view"] == view]["match_accuracy"].item()
+        assert found == pytest.approx(expected, abs=0.006), view
+    assert (seqslam["n_matched"] == 1778).all()
+
+
+def test_reports_of_every_real_benchmark(real_run):
+    for name in ("nordland-64x32", "corridor", "gopro-clip"):
+        report = (real_run / f"reports/{name}/report.md").read_text()
+        assert "## Leaderboard" in report and "## Provenance" in report
+    nordland = (real_run / "reports/nordland-64x32/report.md").read_text()
+    assert "## Route map" in nordland and "## Experiment: Ablation (reduced)" in nordland
+    corridor = pd.read_csv(real_run / "results/tables/corridor/metrics.csv")
+    full = corridor[corridor["view"] == "full"].set_index("adapter")
+    assert full.loc["seqslam", "recall_at_1"] > full.loc["sad", "recall_at_1"] * 0.5
+    gopro = pd.read_csv(real_run / "results/tables/gopro-clip/metrics.csv")
+    assert set(gopro["pair"]) == {f"clip-o{k}" for k in ("1of6", "1of3", "1of2", "2of3", "5of6")}
