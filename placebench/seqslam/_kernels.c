@@ -1,0 +1,478 @@
+/* Compiled kernels of placebench's SeqSLAM: patch normalisation, SAD, contrast enhancement and
+ * sequence search. Every function takes 2-D buffers (numpy arrays) whose rows may be strided,
+ * releases the GIL while it computes, and works on the rows or columns it is given, so that the
+ * Python side can split work between threads and tiles.
+ *
+ * Instruction-set paths are chosen at run time by number: 0 portable C, 1 AVX2, 2 AVX-512BW,
+ * 3 NEON. All paths compute exact integers (SAD) or the same IEEE float operations in the same
+ * order (everything else), so they give identical results.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "_sad_kernels.h"
+
+enum { PATH_PORTABLE = 0, PATH_AVX2 = 1, PATH_AVX512BW = 2, PATH_NEON = 3 };
+
+#define KATTR
+#define KNAME(x) x##_portable
+#include "_float_kernels.h"
+#undef KATTR
+#undef KNAME
+
+#if defined(__x86_64__) || defined(_M_X64)
+#define HAVE_X86_PATHS 1
+#define KATTR __attribute__((target("avx2")))
+#define KNAME(x) x##_avx2
+#include "_float_kernels.h"
+#undef KATTR
+#undef KNAME
+#if defined(__clang__)
+#define KATTR __attribute__((target("avx512f,avx512bw")))
+#else
+#define KATTR __attribute__((target("avx512f,avx512bw,prefer-vector-width=512")))
+#endif
+#define KNAME(x) x##_avx512
+#include "_float_kernels.h"
+#undef KATTR
+#undef KNAME
+#endif
+
+static int path_supported(int path)
+{
+    switch (path) {
+    case PATH_PORTABLE:
+        return 1;
+#if defined(HAVE_X86_PATHS)
+    case PATH_AVX2:
+        __builtin_cpu_init();
+        return __builtin_cpu_supports("avx2");
+    case PATH_AVX512BW:
+        __builtin_cpu_init();
+        return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw");
+#endif
+#if defined(__aarch64__)
+    case PATH_NEON:
+        return 1;
+#endif
+    default:
+        return 0;
+    }
+}
+
+/* A 2-D buffer with unit stride along its rows. */
+typedef struct {
+    Py_buffer view;
+    char *data;
+    Py_ssize_t rows, cols, ld; /* ld in elements */
+} Matrix;
+
+static int matrix_get(PyObject *obj, Matrix *m, Py_ssize_t itemsize, int writable, const char *name)
+{
+    int flags = PyBUF_STRIDES | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, &m->view, flags) < 0)
+        return -1;
+    Py_buffer *v = &m->view;
+    if (v->itemsize != itemsize || v->ndim != 2 || v->strides[1] != itemsize || v->strides[0] % itemsize != 0 ||
+        v->strides[0] < 0) {
+        PyErr_Format(PyExc_ValueError, "%s must be a 2-D array of %zd-byte items with contiguous rows", name,
+                     itemsize);
+        PyBuffer_Release(v);
+        return -1;
+    }
+    m->data = (char *)v->buf;
+    m->rows = v->shape[0];
+    m->cols = v->shape[1];
+    m->ld = v->shape[0] > 1 ? v->strides[0] / itemsize : v->shape[1];
+    return 0;
+}
+
+static int vector_get(PyObject *obj, Py_buffer *view, Py_ssize_t itemsize, Py_ssize_t length, const char *name)
+{
+    if (PyObject_GetBuffer(obj, view, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0)
+        return -1;
+    if (view->itemsize != itemsize || view->len != length * itemsize) {
+        PyErr_Format(PyExc_ValueError, "%s must hold %zd items of %zd bytes", name, length, itemsize);
+        PyBuffer_Release(view);
+        return -1;
+    }
+    return 0;
+}
+
+static int check_path(int path)
+{
+    if (!path_supported(path)) {
+        PyErr_Format(PyExc_ValueError, "kernel path %d is not available on this machine", path);
+        return -1;
+    }
+    return 0;
+}
+
+static sad_kernel sad_for(int path)
+{
+#if defined(HAVE_X86_PATHS)
+    if (path == PATH_AVX512BW)
+        return sad_avx512;
+    if (path == PATH_AVX2)
+        return sad_avx2;
+#endif
+#if defined(__aarch64__)
+    if (path == PATH_NEON)
+        return sad_neon;
+#endif
+    return sad_scalar;
+}
+
+/* sad(path, a, b, out, divisor): out[i, j] = SAD(a[i], b[j]) / divisor. */
+static PyObject *py_sad(PyObject *self, PyObject *args)
+{
+    int path;
+    PyObject *a_obj, *b_obj, *out_obj;
+    float divisor;
+    if (!PyArg_ParseTuple(args, "iOOOf", &path, &a_obj, &b_obj, &out_obj, &divisor) || check_path(path) < 0)
+        return NULL;
+    Matrix a, b, out;
+    if (matrix_get(a_obj, &a, 1, 0, "a") < 0)
+        return NULL;
+    if (matrix_get(b_obj, &b, 1, 0, "b") < 0) {
+        PyBuffer_Release(&a.view);
+        return NULL;
+    }
+    if (matrix_get(out_obj, &out, 4, 1, "out") < 0) {
+        PyBuffer_Release(&a.view);
+        PyBuffer_Release(&b.view);
+        return NULL;
+    }
+    PyObject *result = NULL;
+    if (a.cols != b.cols || out.rows != a.rows || out.cols != b.rows) {
+        PyErr_SetString(PyExc_ValueError, "sad: shapes do not agree");
+    } else {
+        sad_kernel kernel = sad_for(path);
+        Py_BEGIN_ALLOW_THREADS
+        kernel((const uint8_t *)a.data, a.ld, a.rows, (const uint8_t *)b.data, b.ld, b.rows, a.cols,
+               (float *)out.data, out.ld, divisor);
+        Py_END_ALLOW_THREADS
+        result = Py_NewRef(Py_None);
+    }
+    PyBuffer_Release(&a.view);
+    PyBuffer_Release(&b.view);
+    PyBuffer_Release(&out.view);
+    return result;
+}
+
+/* Round half away from zero, as Matlab's round. */
+static double round_half_away(double z)
+{
+    double magnitude = fabs(z);
+    double whole = floor(magnitude);
+    double rounded = whole + (magnitude - whole >= 0.5 ? 1.0 : 0.0);
+    return z < 0 ? -rounded : rounded;
+}
+
+static void patch_normalise_image(const uint8_t *src, uint8_t *dst, Py_ssize_t height, Py_ssize_t width,
+                                  Py_ssize_t patch, int flat_to_127)
+{
+    memcpy(dst, src, (size_t)(height * width));
+    const double count = (double)(patch * patch);
+    for (Py_ssize_t y0 = 0; y0 + patch <= height; y0 += patch) {
+        for (Py_ssize_t x0 = 0; x0 + patch <= width; x0 += patch) {
+            /* Column-major order within the tile, as Matlab's p(:). */
+            double total = 0.0;
+            for (Py_ssize_t x = x0; x < x0 + patch; x++)
+                for (Py_ssize_t y = y0; y < y0 + patch; y++)
+                    total += (double)src[y * width + x];
+            double mean = total / count;
+            double squares = 0.0;
+            for (Py_ssize_t x = x0; x < x0 + patch; x++)
+                for (Py_ssize_t y = y0; y < y0 + patch; y++) {
+                    double deviation = (double)src[y * width + x] - mean;
+                    double square = deviation * deviation;
+                    squares += square;
+                }
+            double std = sqrt(squares / (count - 1.0));
+            for (Py_ssize_t y = y0; y < y0 + patch; y++)
+                for (Py_ssize_t x = x0; x < x0 + patch; x++) {
+                    double z = ((double)src[y * width + x] - mean) / std;
+                    double value;
+                    if (z != z)
+                        value = flat_to_127 ? 127.0 : 0.0;
+                    else
+                        value = 127.0 + round_half_away(z);
+                    value = value < 0.0 ? 0.0 : (value > 255.0 ? 255.0 : value);
+                    dst[y * width + x] = (uint8_t)value;
+                }
+        }
+    }
+}
+
+/* patch_normalise(src, dst, height, width, patch, flat_to_127): rows are flattened images. */
+static PyObject *py_patch_normalise(PyObject *self, PyObject *args)
+{
+    PyObject *src_obj, *dst_obj;
+    Py_ssize_t height, width, patch;
+    int flat;
+    if (!PyArg_ParseTuple(args, "OOnnnp", &src_obj, &dst_obj, &height, &width, &patch, &flat))
+        return NULL;
+    Matrix src, dst;
+    if (matrix_get(src_obj, &src, 1, 0, "src") < 0)
+        return NULL;
+    if (matrix_get(dst_obj, &dst, 1, 1, "dst") < 0) {
+        PyBuffer_Release(&src.view);
+        return NULL;
+    }
+    PyObject *result = NULL;
+    if (src.rows != dst.rows || src.cols != height * width || dst.cols != height * width || patch < 1) {
+        PyErr_SetString(PyExc_ValueError, "patch_normalise: shapes do not agree");
+    } else {
+        Py_BEGIN_ALLOW_THREADS
+        for (Py_ssize_t i = 0; i < src.rows; i++)
+            patch_normalise_image((const uint8_t *)src.data + i * src.ld, (uint8_t *)dst.data + i * dst.ld, height,
+                                  width, patch, flat);
+        Py_END_ALLOW_THREADS
+        result = Py_NewRef(Py_None);
+    }
+    PyBuffer_Release(&src.view);
+    PyBuffer_Release(&dst.view);
+    return result;
+}
+
+typedef float (*enhance_block_kernel)(const float *, ptrdiff_t, ptrdiff_t, float *, ptrdiff_t, ptrdiff_t,
+                                      ptrdiff_t, ptrdiff_t, ptrdiff_t, ptrdiff_t, const float **, float *);
+typedef float (*enhance_inplace_kernel)(float *, ptrdiff_t, ptrdiff_t, ptrdiff_t, ptrdiff_t, const float **, float *,
+                                        float *, float *);
+typedef void (*subtract_kernel)(float *, ptrdiff_t, ptrdiff_t, ptrdiff_t, float);
+typedef void (*search_kernel)(const float *const *, ptrdiff_t, ptrdiff_t, ptrdiff_t, const int32_t *, int, int,
+                              ptrdiff_t, int64_t *, float *, float *, int32_t *, float *);
+
+#if defined(HAVE_X86_PATHS)
+#define PB_PICK(name, path) \
+    ((path) == PATH_AVX512BW ? name##_avx512 : (path) == PATH_AVX2 ? name##_avx2 : name##_portable)
+#else
+#define PB_PICK(name, path) name##_portable
+#endif
+
+/* enhance_block(path, src, src_row0, n_total, dst, row_a, row_b, half) -> minimum of dst. */
+static PyObject *py_enhance_block(PyObject *self, PyObject *args)
+{
+    int path;
+    PyObject *src_obj, *dst_obj;
+    Py_ssize_t src_row0, n_total, row_a, row_b, half;
+    if (!PyArg_ParseTuple(args, "iOnnOnnn", &path, &src_obj, &src_row0, &n_total, &dst_obj, &row_a, &row_b, &half) ||
+        check_path(path) < 0)
+        return NULL;
+    Matrix src, dst;
+    if (matrix_get(src_obj, &src, 4, 0, "src") < 0)
+        return NULL;
+    if (matrix_get(dst_obj, &dst, 4, 1, "dst") < 0) {
+        PyBuffer_Release(&src.view);
+        return NULL;
+    }
+    PyObject *result = NULL;
+    Py_ssize_t need_lo = row_a - half > 0 ? row_a - half : 0;
+    Py_ssize_t need_hi = row_b - 1 + half < n_total - 1 ? row_b - 1 + half : n_total - 1;
+    if (half < 0 || row_a < 0 || row_b > n_total || row_a > row_b || dst.rows != row_b - row_a ||
+        dst.cols != src.cols || (row_b > row_a && (need_lo < src_row0 || need_hi >= src_row0 + src.rows))) {
+        PyErr_SetString(PyExc_ValueError, "enhance_block: rows out of range");
+    } else {
+        const float **window = malloc(sizeof(float *) * (size_t)(2 * half + 1));
+        float *scratch = malloc(sizeof(float) * 2 * SEGMENT);
+        float lowest = NAN;
+        if (!window || !scratch) {
+            PyErr_NoMemory();
+        } else {
+            enhance_block_kernel kernel = PB_PICK(enhance_block, path);
+            Py_BEGIN_ALLOW_THREADS
+            lowest = kernel((const float *)src.data, src.ld, src_row0, (float *)dst.data, dst.ld, src.cols, n_total,
+                            row_a, row_b, half, window, scratch);
+            Py_END_ALLOW_THREADS
+            result = PyFloat_FromDouble(lowest);
+        }
+        free(window);
+        free(scratch);
+    }
+    PyBuffer_Release(&src.view);
+    PyBuffer_Release(&dst.view);
+    return result;
+}
+
+/* enhance_inplace(path, d, half) -> minimum; d holds all n rows of some columns. */
+static PyObject *py_enhance_inplace(PyObject *self, PyObject *args)
+{
+    int path;
+    PyObject *d_obj;
+    Py_ssize_t half;
+    if (!PyArg_ParseTuple(args, "iOn", &path, &d_obj, &half) || check_path(path) < 0)
+        return NULL;
+    Matrix d;
+    if (matrix_get(d_obj, &d, 4, 1, "d") < 0)
+        return NULL;
+    PyObject *result = NULL;
+    const float **window = malloc(sizeof(float *) * (size_t)(2 * half + 1));
+    float *scratch = malloc(sizeof(float) * 2 * SEGMENT);
+    float *ring = malloc(sizeof(float) * (size_t)(half > 0 ? half : 1) * SEGMENT);
+    float *row_out = malloc(sizeof(float) * SEGMENT);
+    if (half < 0) {
+        PyErr_SetString(PyExc_ValueError, "enhance_inplace: negative half window");
+    } else if (!window || !scratch || !ring || !row_out) {
+        PyErr_NoMemory();
+    } else {
+        enhance_inplace_kernel kernel = PB_PICK(enhance_inplace, path);
+        float lowest;
+        Py_BEGIN_ALLOW_THREADS
+        lowest = kernel((float *)d.data, d.ld, d.rows, d.cols, half, window, scratch, ring, row_out);
+        Py_END_ALLOW_THREADS
+        result = PyFloat_FromDouble(lowest);
+    }
+    free(window);
+    free(scratch);
+    free(ring);
+    free(row_out);
+    PyBuffer_Release(&d.view);
+    return result;
+}
+
+/* subtract(path, d, value): d -= value in place. */
+static PyObject *py_subtract(PyObject *self, PyObject *args)
+{
+    int path;
+    PyObject *d_obj;
+    float value;
+    if (!PyArg_ParseTuple(args, "iOf", &path, &d_obj, &value) || check_path(path) < 0)
+        return NULL;
+    Matrix d;
+    if (matrix_get(d_obj, &d, 4, 1, "d") < 0)
+        return NULL;
+    subtract_kernel kernel = PB_PICK(subtract, path);
+    Py_BEGIN_ALLOW_THREADS
+    kernel((float *)d.data, d.ld, d.rows, d.cols, value);
+    Py_END_ALLOW_THREADS
+    PyBuffer_Release(&d.view);
+    Py_RETURN_NONE;
+}
+
+/* search(path, dd, q_begin, q_end, offsets, rwin_half, start, best, second, velocity).
+ * dd: (n, w) columns of the enhanced matrix; queries are column indices of dd; offsets:
+ * (velocities, ds + 1) int32. Outputs are vectors of q_end - q_begin items. */
+static PyObject *py_search(PyObject *self, PyObject *args)
+{
+    int path;
+    PyObject *dd_obj, *off_obj, *start_obj, *best_obj, *second_obj, *vel_obj;
+    Py_ssize_t q_begin, q_end, rwin_half;
+    if (!PyArg_ParseTuple(args, "iOnnOnOOOO", &path, &dd_obj, &q_begin, &q_end, &off_obj, &rwin_half, &start_obj,
+                          &best_obj, &second_obj, &vel_obj) ||
+        check_path(path) < 0)
+        return NULL;
+    Matrix dd, off;
+    if (matrix_get(dd_obj, &dd, 4, 0, "dd") < 0)
+        return NULL;
+    if (matrix_get(off_obj, &off, 4, 0, "offsets") < 0) {
+        PyBuffer_Release(&dd.view);
+        return NULL;
+    }
+    Py_ssize_t count = q_end - q_begin;
+    Py_buffer start, best, second, vel;
+    int got = 0;
+    if (count >= 0 && vector_get(start_obj, &start, 8, count, "start") == 0) {
+        got = 1;
+        if (vector_get(best_obj, &best, 4, count, "best") == 0) {
+            got = 2;
+            if (vector_get(second_obj, &second, 4, count, "second") == 0) {
+                got = 3;
+                if (vector_get(vel_obj, &vel, 4, count, "velocity") == 0)
+                    got = 4;
+            }
+        }
+    }
+    PyObject *result = NULL;
+    if (got == 4) {
+        Py_ssize_t steps = off.cols, half = (steps - 1) / 2, n = dd.rows;
+        int ok = steps >= 1 && off.ld == steps && q_begin - half >= 0 && q_end - 1 + half < dd.cols &&
+                 rwin_half >= 0 && count > 0;
+        const int32_t *offsets = (const int32_t *)off.data;
+        for (Py_ssize_t i = 0; ok && i < off.rows * steps; i++)
+            ok = offsets[i] >= 0;
+        if (count == 0) {
+            result = Py_NewRef(Py_None);
+        } else if (!ok) {
+            PyErr_SetString(PyExc_ValueError, "search: queries, offsets or window out of range");
+        } else {
+            const float **rows = malloc(sizeof(float *) * (size_t)(n + 1));
+            float *inf_row = malloc(sizeof(float) * (size_t)dd.cols);
+            float *score = malloc(sizeof(float) * (size_t)(n + 1) * LANES);
+            if (!rows || !inf_row || !score) {
+                PyErr_NoMemory();
+            } else {
+                for (Py_ssize_t r = 0; r < n; r++)
+                    rows[r] = (const float *)dd.data + r * dd.ld;
+                for (Py_ssize_t c = 0; c < dd.cols; c++)
+                    inf_row[c] = INFINITY;
+                rows[n] = inf_row;
+                search_kernel kernel = PB_PICK(search, path);
+                Py_BEGIN_ALLOW_THREADS
+                kernel(rows, n, q_begin, q_end, offsets, (int)off.rows, (int)steps, rwin_half, (int64_t *)start.buf,
+                       (float *)best.buf, (float *)second.buf, (int32_t *)vel.buf, score);
+                Py_END_ALLOW_THREADS
+                result = Py_NewRef(Py_None);
+            }
+            free(rows);
+            free(inf_row);
+            free(score);
+        }
+    }
+    if (got >= 1)
+        PyBuffer_Release(&start);
+    if (got >= 2)
+        PyBuffer_Release(&best);
+    if (got >= 3)
+        PyBuffer_Release(&second);
+    if (got >= 4)
+        PyBuffer_Release(&vel);
+    PyBuffer_Release(&dd.view);
+    PyBuffer_Release(&off.view);
+    return result;
+}
+
+/* supported(path) -> bool */
+static PyObject *py_supported(PyObject *self, PyObject *args)
+{
+    int path;
+    if (!PyArg_ParseTuple(args, "i", &path))
+        return NULL;
+    return PyBool_FromLong(path_supported(path));
+}
+
+static PyMethodDef methods[] = {
+    {"sad", py_sad, METH_VARARGS, "sad(path, a, b, out, divisor): out[i, j] = SAD(a[i], b[j]) / divisor."},
+    {"patch_normalise", py_patch_normalise, METH_VARARGS,
+     "patch_normalise(src, dst, height, width, patch, flat_to_127): OpenSeqSLAM patch normalisation."},
+    {"enhance_block", py_enhance_block, METH_VARARGS,
+     "enhance_block(path, src, src_row0, n_total, dst, row_a, row_b, half) -> minimum of the block."},
+    {"enhance_inplace", py_enhance_inplace, METH_VARARGS,
+     "enhance_inplace(path, d, half) -> minimum; enhances all rows of d in place."},
+    {"subtract", py_subtract, METH_VARARGS, "subtract(path, d, value): d -= value in place."},
+    {"search", py_search, METH_VARARGS,
+     "search(path, dd, q_begin, q_end, offsets, rwin_half, start, best, second, velocity)."},
+    {"supported", py_supported, METH_VARARGS, "supported(path) -> whether the path runs on this machine."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_kernels", "Compiled SeqSLAM kernels.", -1, methods};
+
+PyMODINIT_FUNC PyInit__kernels(void)
+{
+    PyObject *m = PyModule_Create(&module);
+    if (m == NULL)
+        return NULL;
+    if (PyModule_AddIntConstant(m, "PORTABLE", PATH_PORTABLE) < 0 || PyModule_AddIntConstant(m, "AVX2", PATH_AVX2) < 0 ||
+        PyModule_AddIntConstant(m, "AVX512BW", PATH_AVX512BW) < 0 || PyModule_AddIntConstant(m, "NEON", PATH_NEON) < 0 ||
+        PyModule_AddIntConstant(m, "LANES", LANES) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}
