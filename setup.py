@@ -16,7 +16,7 @@ setup(
             "placebench.seqslam._kernels",
             sources=[f"{KERNEL_DIR}/_kernels.c"],
             depends=[f"{KERNEL_DIR}/_sad_kernels.h", f"{KERNEL_DIR}/_float_kernels.h"],
-            extra_compile_args=["-O3", "-ffp-contract=off", "-fno-math-errno", "-fno-strict-aliasing"],
+            extra_compile_args=["-O3", "-ffp-contract=off", "-fno-math-errno", "-fno-strict-aliasing", "-Wno-psabi"],
         )
     ],
     package_data={"placebench.seqslam": ["*.h", "*.c"]},

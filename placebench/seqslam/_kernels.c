@@ -19,28 +19,62 @@
 
 enum { PATH_PORTABLE = 0, PATH_AVX2 = 1, PATH_AVX512BW = 2, PATH_NEON = 3 };
 
+#define SEGMENT 512 /* columns enhanced together: the window's rows then stay in L1 */
+
+/* The portable path uses 16-byte vectors: SSE2 on x86-64 and NEON on aarch64 are baseline. */
 #define KATTR
 #define KNAME(x) x##_portable
+#define KWIDTH 4
+typedef float vf_portable __attribute__((vector_size(16)));
+typedef int32_t vi_portable __attribute__((vector_size(16)));
+static inline __attribute__((always_inline)) vf_portable sqrt_portable(vf_portable v)
+{
+#if defined(__x86_64__) || defined(_M_X64)
+    return (vf_portable)_mm_sqrt_ps((__m128)v);
+#elif defined(__aarch64__)
+    return (vf_portable)vsqrtq_f32((float32x4_t)v);
+#else
+    for (int l = 0; l < 4; l++)
+        v[l] = sqrtf(v[l]);
+    return v;
+#endif
+}
+#define KSQRT(v) sqrt_portable(v)
 #include "_float_kernels.h"
 #undef KATTR
 #undef KNAME
+#undef KWIDTH
+#undef KSQRT
 
 #if defined(__x86_64__) || defined(_M_X64)
 #define HAVE_X86_PATHS 1
 #define KATTR __attribute__((target("avx2")))
 #define KNAME(x) x##_avx2
+#define KWIDTH 8
+typedef float vf_avx2 __attribute__((vector_size(32)));
+typedef int32_t vi_avx2 __attribute__((vector_size(32)));
+#define KSQRT(v) ((vf_avx2)_mm256_sqrt_ps((__m256)(v)))
 #include "_float_kernels.h"
 #undef KATTR
 #undef KNAME
+#undef KWIDTH
+#undef KSQRT
+
 #if defined(__clang__)
 #define KATTR __attribute__((target("avx512f,avx512bw")))
 #else
 #define KATTR __attribute__((target("avx512f,avx512bw,prefer-vector-width=512")))
 #endif
 #define KNAME(x) x##_avx512
+#define KWIDTH 16
+typedef float vf_avx512 __attribute__((vector_size(64)));
+typedef int32_t vi_avx512 __attribute__((vector_size(64)));
+#define KSQRT(v) ((vf_avx512)_mm512_sqrt_ps((__m512)(v)))
 #include "_float_kernels.h"
 #undef KATTR
 #undef KNAME
+#undef KWIDTH
+#undef KSQRT
 #endif
 
 static int path_supported(int path)
@@ -242,9 +276,9 @@ static PyObject *py_patch_normalise(PyObject *self, PyObject *args)
 }
 
 typedef float (*enhance_block_kernel)(const float *, ptrdiff_t, ptrdiff_t, float *, ptrdiff_t, ptrdiff_t,
-                                      ptrdiff_t, ptrdiff_t, ptrdiff_t, ptrdiff_t, const float **, float *);
-typedef float (*enhance_inplace_kernel)(float *, ptrdiff_t, ptrdiff_t, ptrdiff_t, ptrdiff_t, const float **, float *,
-                                        float *, float *);
+                                      ptrdiff_t, ptrdiff_t, ptrdiff_t, ptrdiff_t, const float **);
+typedef float (*enhance_inplace_kernel)(float *, ptrdiff_t, ptrdiff_t, ptrdiff_t, ptrdiff_t, ptrdiff_t, const float **,
+                                        float *);
 typedef void (*subtract_kernel)(float *, ptrdiff_t, ptrdiff_t, ptrdiff_t, float);
 typedef void (*search_kernel)(const float *const *, ptrdiff_t, ptrdiff_t, ptrdiff_t, const int32_t *, int, int,
                               ptrdiff_t, int64_t *, float *, float *, int32_t *, float *);
@@ -280,20 +314,18 @@ static PyObject *py_enhance_block(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "enhance_block: rows out of range");
     } else {
         const float **window = malloc(sizeof(float *) * (size_t)(2 * half + 1));
-        float *scratch = malloc(sizeof(float) * 2 * SEGMENT);
         float lowest = NAN;
-        if (!window || !scratch) {
+        if (!window) {
             PyErr_NoMemory();
         } else {
             enhance_block_kernel kernel = PB_PICK(enhance_block, path);
             Py_BEGIN_ALLOW_THREADS
             lowest = kernel((const float *)src.data, src.ld, src_row0, (float *)dst.data, dst.ld, src.cols, n_total,
-                            row_a, row_b, half, window, scratch);
+                            row_a, row_b, half, window);
             Py_END_ALLOW_THREADS
             result = PyFloat_FromDouble(lowest);
         }
         free(window);
-        free(scratch);
     }
     PyBuffer_Release(&src.view);
     PyBuffer_Release(&dst.view);
@@ -312,26 +344,25 @@ static PyObject *py_enhance_inplace(PyObject *self, PyObject *args)
     if (matrix_get(d_obj, &d, 4, 1, "d") < 0)
         return NULL;
     PyObject *result = NULL;
-    const float **window = malloc(sizeof(float *) * (size_t)(2 * half + 1));
-    float *scratch = malloc(sizeof(float) * 2 * SEGMENT);
-    float *ring = malloc(sizeof(float) * (size_t)(half > 0 ? half : 1) * SEGMENT);
-    float *row_out = malloc(sizeof(float) * SEGMENT);
     if (half < 0) {
         PyErr_SetString(PyExc_ValueError, "enhance_inplace: negative half window");
-    } else if (!window || !scratch || !ring || !row_out) {
+        PyBuffer_Release(&d.view);
+        return NULL;
+    }
+    const float **window = malloc(sizeof(float *) * (size_t)(2 * half + 1));
+    float *ring = malloc(sizeof(float) * (size_t)(half + 1) * SEGMENT);
+    if (!window || !ring) {
         PyErr_NoMemory();
     } else {
         enhance_inplace_kernel kernel = PB_PICK(enhance_inplace, path);
         float lowest;
         Py_BEGIN_ALLOW_THREADS
-        lowest = kernel((float *)d.data, d.ld, d.rows, d.cols, half, window, scratch, ring, row_out);
+        lowest = kernel((float *)d.data, d.ld, d.rows, d.cols, half, SEGMENT, window, ring);
         Py_END_ALLOW_THREADS
         result = PyFloat_FromDouble(lowest);
     }
     free(window);
-    free(scratch);
     free(ring);
-    free(row_out);
     PyBuffer_Release(&d.view);
     return result;
 }
@@ -403,7 +434,7 @@ static PyObject *py_search(PyObject *self, PyObject *args)
         } else {
             const float **rows = malloc(sizeof(float *) * (size_t)(n + 1));
             float *inf_row = malloc(sizeof(float) * (size_t)dd.cols);
-            float *score = malloc(sizeof(float) * (size_t)(n + 1) * LANES);
+            float *score = malloc(sizeof(float) * (size_t)(n + 1) * MAX_LANES);
             if (!rows || !inf_row || !score) {
                 PyErr_NoMemory();
             } else {
@@ -470,7 +501,7 @@ PyMODINIT_FUNC PyInit__kernels(void)
         return NULL;
     if (PyModule_AddIntConstant(m, "PORTABLE", PATH_PORTABLE) < 0 || PyModule_AddIntConstant(m, "AVX2", PATH_AVX2) < 0 ||
         PyModule_AddIntConstant(m, "AVX512BW", PATH_AVX512BW) < 0 || PyModule_AddIntConstant(m, "NEON", PATH_NEON) < 0 ||
-        PyModule_AddIntConstant(m, "LANES", LANES) < 0) {
+        PyModule_AddIntConstant(m, "LANES", MAX_LANES) < 0) {
         Py_DECREF(m);
         return NULL;
     }

@@ -17,11 +17,19 @@
 typedef void (*sad_kernel)(const uint8_t *a, ptrdiff_t lda, ptrdiff_t na, const uint8_t *b, ptrdiff_t ldb,
                            ptrdiff_t nb, ptrdiff_t len, float *out, ptrdiff_t ldo, float divisor);
 
+/* 32-bit partial sums over chunks of 2^16 bytes cannot overflow, and let compilers vectorise. */
 static uint64_t sad_pair_scalar(const uint8_t *x, const uint8_t *y, ptrdiff_t len)
 {
     uint64_t total = 0;
-    for (ptrdiff_t k = 0; k < len; k++)
-        total += (uint64_t)(x[k] > y[k] ? x[k] - y[k] : y[k] - x[k]);
+    for (ptrdiff_t k0 = 0; k0 < len; k0 += 65536) {
+        ptrdiff_t k1 = len - k0 < 65536 ? len : k0 + 65536;
+        uint32_t part = 0;
+        for (ptrdiff_t k = k0; k < k1; k++) {
+            int difference = (int)x[k] - (int)y[k];
+            part += (uint32_t)(difference < 0 ? -difference : difference);
+        }
+        total += part;
+    }
     return total;
 }
 
