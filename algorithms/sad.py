@@ -31,7 +31,8 @@ class SAD(DistanceAdapter):
 
     def distance_matrix(self, db: np.ndarray, query: np.ndarray) -> np.ndarray:
         pixels = np.float32(db.shape[1] * db.shape[2])
-        return sad_matrix(self._prepare(db), self._prepare(query)) / pixels
+        distances = sad_matrix(self._prepare(db), self._prepare(query))
+        return np.divide(distances, pixels, out=distances)
 
     def _prepare(self, images: np.ndarray) -> np.ndarray:
         if self.params.patch_size == 0:

@@ -18,6 +18,7 @@ from placebench.seqslam.kernels import available_kernels, kernel_path, thread_co
 from placebench.seqslam.preprocess import crop, patch_normalise, rgb_to_grey
 from placebench.seqslam.search import (
     SequenceParams,
+    check_sequence_params,
     effective_ds,
     search_block,
     sequence_search,
@@ -30,6 +31,7 @@ __all__ = [
     "combine_minima",
     "crop",
     "difference_matrix",
+    "check_sequence_params",
     "effective_ds",
     "enhance_contrast",
     "enhance_rows",

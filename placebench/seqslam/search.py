@@ -45,11 +45,25 @@ class SequenceParams:
     query (s + floor(ds/2 * v)) instead of s + ds/2, which is off by about one frame when v != 1."""
 
 
+def _check_ds(ds: int) -> int:
+    if isinstance(ds, bool) or not isinstance(ds, (int, np.integer)) or ds < 1:
+        raise ValueError(f"ds (sequence length) must be a positive integer, got {ds!r}")
+    return int(ds)
+
+
+def check_sequence_params(params: SequenceParams) -> None:
+    """Raise ``ValueError`` naming the first invalid parameter (before any expensive work)."""
+    ds = _check_ds(params.ds)
+    ds += ds % 2
+    if isinstance(params.R, bool) or not isinstance(params.R, (int, np.integer)) or params.R < 0 or params.R % 2:
+        raise ValueError(f"the contrast window R must be an even integer >= 0, got {params.R!r}")
+    uniqueness_half_window(params.Rwindow)
+    velocity_offsets(ds=ds, vmin=params.vmin, vmax=params.vmax)
+
+
 def effective_ds(ds: int) -> int:
     """OpenSeqSLAM's ``ds + mod(ds, 2)``: an odd ds is rounded up to even, with a warning."""
-    if isinstance(ds, bool) or int(ds) != ds or ds < 1:
-        raise ValueError(f"ds (sequence length) must be a positive integer, got {ds!r}")
-    ds = int(ds)
+    ds = _check_ds(ds)
     if ds % 2:
         warnings.warn(
             f"ds = {ds} is odd; like the original OpenSeqSLAM, the sequence search uses ds = {ds + 1}",
@@ -81,7 +95,7 @@ def velocity_offsets(*, ds: int, vmin: float, vmax: float) -> np.ndarray:
 
 def uniqueness_half_window(Rwindow: int) -> int:
     """Rwindow/2 for an even ``Rwindow >= 0``."""
-    if isinstance(Rwindow, bool) or int(Rwindow) != Rwindow or Rwindow < 0 or Rwindow % 2:
+    if isinstance(Rwindow, bool) or not isinstance(Rwindow, (int, np.integer)) or Rwindow < 0 or Rwindow % 2:
         raise ValueError(f"Rwindow must be an even integer >= 0, got {Rwindow!r}")
     return int(Rwindow) // 2
 
