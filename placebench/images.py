@@ -1,0 +1,156 @@
+"""Reading a folder of images as a frame table, the way OpenSeqSLAM reads its datasets.
+
+Files ending in ``.png``, ``.jpg`` or ``.jpeg`` (any case) are read in file-name order. Colour
+images become grey with Matlab's ``rgb2gray`` weights (so R = G = B stays unchanged); images of
+another size than 64x32 are resized to 64x32 with FFmpeg's default scaler (bicubic), as the
+frames rule does, in one FFmpeg run per folder. An optional crop ``(x1, y1, x2, y2)`` -
+**1-based, inclusive**, as OpenSeqSLAM's - is applied after the resize.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from pathlib import Path
+
+import cv2
+import ffmpeg
+import imageio_ffmpeg
+import numpy as np
+
+from placebench.errors import InputError
+from placebench.frametable import FrameTable
+from placebench.seqslam.preprocess import RGB2GRAY_WEIGHTS, crop_box_slices, rgb_to_grey
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+#: (width, height) every image is brought to.
+SIZE = (64, 32)
+_NUMBER = re.compile(r"(\d+)(?!.*\d)")
+
+
+def image_files(folder: str | Path) -> list[Path]:
+    """The PNG and JPEG files of ``folder`` in file-name order; InputError if there are none."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(folder, "is not a folder of images")
+    # Paths of one folder compare by file name.
+    files = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and not p.name.startswith("."))
+    if not files:
+        raise InputError(folder, f"contains no images ({', '.join(IMAGE_SUFFIXES)})")
+    return files
+
+
+def decode_grey(data: bytes, path: str | Path) -> np.ndarray:
+    """Decode PNG or JPEG bytes to a grey uint8 image (H, W); InputError naming ``path`` if unreadable."""
+    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise InputError(path, "is not a readable PNG or JPEG image")
+    if image.dtype != np.uint8:
+        raise InputError(path, f"has {image.dtype} pixels; only 8-bit images are supported")
+    if image.ndim == 3 and image.shape[2] in (3, 4):
+        return rgb_to_grey(np.ascontiguousarray(image[:, :, 2::-1]))
+    if image.ndim == 3:
+        return np.ascontiguousarray(image[:, :, 0])
+    return image
+
+
+def frame_numbers(files: list[Path]) -> np.ndarray:
+    """The number in each file name (its last run of digits) when every name has a distinct one,
+    else the positions 0..N-1; int64 (N,)."""
+    numbers = [_NUMBER.search(p.stem) for p in files]
+    if all(numbers) and len({int(m.group(1)) for m in numbers}) == len(files):
+        return np.array([int(m.group(1)) for m in numbers], np.int64)
+    return np.arange(len(files), dtype=np.int64)
+
+
+def resize(images: np.ndarray, *, size: tuple[int, int] = SIZE) -> np.ndarray:
+    """Resize grey frames with FFmpeg's default scaler (bicubic), all in one FFmpeg run.
+
+    Parameters
+    ----------
+    images : ndarray of uint8, shape (N, H, W)
+    size : (width, height) of the result.
+
+    Returns
+    -------
+    ndarray of uint8, shape (N, height, width)
+    """
+    count, height, width = images.shape
+    out_w, out_h = size
+    stream = (
+        ffmpeg.input("pipe:", format="rawvideo", pix_fmt="gray", s=f"{width}x{height}")
+        .output("pipe:", format="rawvideo", pix_fmt="gray", s=f"{out_w}x{out_h}")
+        .global_args("-hide_banner", "-nostdin", "-loglevel", "error")
+    )
+    try:
+        stdout, _ = stream.run(
+            cmd=imageio_ffmpeg.get_ffmpeg_exe(),
+            input=np.ascontiguousarray(images).tobytes(),
+            capture_stdout=True,
+            capture_stderr=True,
+        )
+    except ffmpeg.Error as exc:
+        raise RuntimeError(f"FFmpeg could not resize the frames: {exc.stderr.decode(errors='replace').strip()}") from exc
+    if len(stdout) != count * out_w * out_h:
+        raise RuntimeError(f"FFmpeg returned {len(stdout)} bytes for {count} frames of {out_w}x{out_h}")
+    return np.frombuffer(stdout, np.uint8).reshape(count, out_h, out_w).copy()
+
+
+def read_image_folder(
+    folder: str | Path, *, crop: tuple[int, int, int, int] | None = None, size: tuple[int, int] = SIZE
+) -> FrameTable:
+    """Read every PNG/JPEG image of ``folder`` as grey frames of ``size`` (width, height).
+
+    Parameters
+    ----------
+    folder : the folder; its images must all have one size.
+    crop : optional ``(x1, y1, x2, y2)``, 1-based and inclusive, applied after the resize.
+    size : (width, height) to resize to when the images have another size.
+
+    Returns
+    -------
+    FrameTable with images uint8 (N, h, w), frame_index (the number in each file name, else the
+    position), timestamp_s NaN, source_sha256 of each file, and the recipe.
+
+    Raises InputError naming the file for an unreadable image or one whose size differs from the
+    first image's, and naming the folder when it has no images or the crop is outside the image.
+    """
+    folder = Path(folder)
+    files = image_files(folder)
+    frames, digests = [], []
+    for path in files:
+        data = path.read_bytes()
+        image = decode_grey(data, path)
+        if frames and image.shape != frames[0].shape:
+            h0, w0 = frames[0].shape
+            raise InputError(
+                path, f"is {image.shape[1]}x{image.shape[0]} but {files[0].name} is {w0}x{h0}; all images of a folder must have one size"
+            )
+        frames.append(image)
+        digests.append(hashlib.sha256(data).hexdigest())
+    images = np.stack(frames)
+    original = (images.shape[2], images.shape[1])
+    if original != tuple(size):
+        images = resize(images, size=size)
+    if crop is not None:
+        try:
+            rows, cols = crop_box_slices(crop, height=images.shape[1], width=images.shape[2])
+        except ValueError as exc:
+            raise InputError(folder, str(exc)) from exc
+        images = np.ascontiguousarray(images[:, rows, cols])
+    recipe = {
+        "source": str(folder),
+        "files": len(files),
+        "grey": f"rgb2gray weights {list(RGB2GRAY_WEIGHTS)}, rounded half away from zero",
+        "original_size": list(original),
+        "resize": None if original == tuple(size) else {"to": list(size), "tool": "ffmpeg", "scaler": "default (bicubic)"},
+        "crop": None if crop is None else [int(v) for v in crop],
+        "crop_convention": "x1,y1,x2,y2 1-based inclusive",
+    }
+    return FrameTable(
+        images=images,
+        frame_index=frame_numbers(files),
+        timestamp_s=np.full(len(files), np.nan),
+        source_sha256=np.array(digests, dtype=object),
+        recipe=recipe,
+    )
