@@ -1,0 +1,253 @@
+"""The ``placebench`` command line.
+
+Subcommands:
+
+- ``placebench match ALGORITHM DB_DIR QUERY_DIR -o matches.csv``: match every query image to the
+  database with any registered algorithm and write ``query_index,matched_db_index,score``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from placebench.adapters import Matcher, Matches
+from placebench.atomic import write_text
+from placebench.errors import InputError
+from placebench.images import read_image_folder
+from placebench.registry import UnknownAdapterError, make_adapter
+from placebench.sequence import SequenceMatcher
+
+PROG = "placebench"
+
+#: Options of ``match`` that set a parameter: option destination -> (parameter name, help).
+PARAMETER_OPTIONS = {
+    "patch_size": ("patch_size", "side of the patch-normalisation tiles (default 8)"),
+    "R": ("R", "contrast window: each database row is normalised over rows i-R/2 .. i+R/2 (even; default 10)"),
+    "ds": ("ds", "sequence length: the search uses ds+1 query frames (default 10; odd values are rounded up to even)"),
+    "vmin": ("vmin", "slowest trajectory velocity, database frames per query frame (default 0.8)"),
+    "vmax": ("vmax", "fastest trajectory velocity (default 1.2); velocities are (vmin*ds : vmax*ds)/ds"),
+    "Rwindow": ("Rwindow", "window around the best match excluded for the uniqueness ratio (even; default 10)"),
+    "contrast_enhancement": ("contrast_enhancement", "local contrast enhancement of the difference matrix (default on)"),
+    "patch_normalisation": ("patch_normalisation", "patch normalisation of the images (default on)"),
+    "flat_tiles_to_127": (
+        "flat_tiles_to_127",
+        "improvement: tiles of zero variance become 127 instead of the original's 0 (default off)",
+    ),
+    "velocity_corrected_match": (
+        "velocity_corrected_match",
+        "improvement: report the frame the best trajectory visits at the query instead of start + ds/2 (default off)",
+    ),
+}
+
+
+class CommandError(Exception):
+    """A bad option value: reported as one line, exit code 2."""
+
+
+def parse_crop(text: str) -> tuple[int, int, int, int]:
+    """``"x1,y1,x2,y2"`` -> four integers (1-based, inclusive)."""
+    parts = text.split(",")
+    try:
+        values = tuple(int(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 4:
+        raise argparse.ArgumentTypeError(f"a crop is four integers x1,y1,x2,y2, got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def parse_assignment(text: str) -> tuple[str, str]:
+    """``"NAME=VALUE"`` -> (NAME, VALUE)."""
+    name, sep, value = text.partition("=")
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    return name.strip(), value.strip()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=PROG, description="Reproducible benchmarks for visual place recognition.")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    match = commands.add_parser(
+        "match",
+        help="match every query image to a database image",
+        description=(
+            "Match every image of QUERY_DIR to an image of DB_DIR and write one row per query: "
+            "query_index,matched_db_index,score. Indices are 0-based positions in file-name order; "
+            "matched_db_index and score are NaN where the algorithm makes no match (SeqSLAM leaves the "
+            "first and last ds/2 queries unmatched). The score is lower for more confident matches "
+            "(SeqSLAM: the uniqueness ratio). Images are PNG or JPEG, grey or RGB (converted with "
+            "rgb2gray's weights), of any size (resized to 64x32 with FFmpeg's bicubic scaler); all "
+            "images of one folder must have the same size."
+        ),
+        epilog=(
+            "Parameter options apply to the algorithm that has the parameter; for seq(<adapter>) the "
+            "sequence parameters go to the sequence search and the others to the inner adapter. "
+            "Environment: PLACEBENCH_KERNEL=auto|scalar|avx2|avx512bw|neon forces a kernel path, "
+            "PLACEBENCH_THREADS sets the number of threads. Example: placebench match seqslam "
+            "summer/ winter/ -o matches.csv"
+        ),
+    )
+    match.add_argument("algorithm", metavar="ALGORITHM", help="a variant name (e.g. seqslam, seqslam-ds20, sad) or seq(<variant>), e.g. seq(sad)")
+    match.add_argument("db_dir", metavar="DB_DIR", type=Path, help="folder of database (reference) images")
+    match.add_argument("query_dir", metavar="QUERY_DIR", type=Path, help="folder of query images")
+    match.add_argument("-o", "--output", required=True, type=Path, metavar="CSV", help="output CSV file (written atomically)")
+    crop_help = "crop x1,y1,x2,y2 of the {} images after the resize to 64x32: 1-based, inclusive (OpenSeqSLAM's convention)"
+    match.add_argument("--db-crop", type=parse_crop, metavar="x1,y1,x2,y2", help=crop_help.format("database"))
+    match.add_argument("--query-crop", type=parse_crop, metavar="x1,y1,x2,y2", help=crop_help.format("query"))
+    match.add_argument("--patch-size", dest="patch_size", type=int, metavar="N", help=PARAMETER_OPTIONS["patch_size"][1])
+    match.add_argument("--R", "--contrast-window", dest="R", type=int, metavar="N", help=PARAMETER_OPTIONS["R"][1])
+    match.add_argument("--ds", type=int, metavar="N", help=PARAMETER_OPTIONS["ds"][1])
+    match.add_argument("--vmin", type=float, metavar="V", help=PARAMETER_OPTIONS["vmin"][1])
+    match.add_argument("--vmax", type=float, metavar="V", help=PARAMETER_OPTIONS["vmax"][1])
+    match.add_argument("--rwindow", dest="Rwindow", type=int, metavar="N", help=PARAMETER_OPTIONS["Rwindow"][1])
+    for dest in ("contrast_enhancement", "patch_normalisation", "flat_tiles_to_127", "velocity_corrected_match"):
+        match.add_argument(
+            "--" + dest.replace("_", "-"), dest=dest, action=argparse.BooleanOptionalAction, help=PARAMETER_OPTIONS[dest][1]
+        )
+    match.add_argument(
+        "--set",
+        dest="assignments",
+        action="append",
+        type=parse_assignment,
+        default=[],
+        metavar="NAME=VALUE",
+        help="set any other parameter of the algorithm by its name (repeatable)",
+    )
+    return parser
+
+
+def _convert(value: str, field: dataclasses.Field) -> Any:
+    kind = field.type if isinstance(field.type, str) else getattr(field.type, "__name__", str(field.type))
+    try:
+        if kind == "bool":
+            lowered = value.lower()
+            if lowered not in ("true", "false", "1", "0", "yes", "no", "on", "off"):
+                raise ValueError(value)
+            return lowered in ("true", "1", "yes", "on")
+        if kind == "int":
+            return int(value)
+        if kind == "float":
+            return float(value)
+    except ValueError:
+        raise CommandError(f"--set {field.name}={value}: not a valid {kind}") from None
+    return value
+
+
+def _field_names(params: Any) -> dict[str, dataclasses.Field]:
+    return {f.name: f for f in dataclasses.fields(params)}
+
+
+def configure(adapter: Matcher, overrides: dict[str, Any], texts: dict[str, str]) -> Matcher:
+    """A new adapter with ``overrides`` applied where its parameters (or, for seq(...), the inner
+    adapter's) have them; ``texts`` holds raw ``--set`` values to convert by field type."""
+    if isinstance(adapter, SequenceMatcher):
+        outer_fields, inner_fields = _field_names(adapter.params), _field_names(adapter.inner.params)
+    else:
+        outer_fields, inner_fields = _field_names(adapter.params), {}
+    outer: dict[str, Any] = {}
+    inner: dict[str, Any] = {}
+    for name, value in {**overrides, **texts}.items():
+        if name in outer_fields:
+            outer[name] = _convert(value, outer_fields[name]) if name in texts else value
+        elif name in inner_fields:
+            inner[name] = _convert(value, inner_fields[name]) if name in texts else value
+        else:
+            known = sorted({*outer_fields, *inner_fields})
+            raise CommandError(f"{adapter.name} has no parameter {name!r} (its parameters: {', '.join(known)})")
+    if isinstance(adapter, SequenceMatcher):
+        new_inner = type(adapter.inner)(dataclasses.replace(adapter.inner.params, **inner))
+        return SequenceMatcher(new_inner, dataclasses.replace(adapter.params, **outer))
+    return type(adapter)(dataclasses.replace(adapter.params, **outer))
+
+
+def validate(adapter: Matcher) -> None:
+    """Check the parameters before any image is read; CommandError naming the option."""
+    from placebench.seqslam.search import check_sequence_params
+
+    params = adapter.params
+    names = _field_names(params)
+    if "patch_normalisation" in names and params.patch_size < 1:
+        raise CommandError(f"--patch-size must be a positive integer, got {params.patch_size}")
+    if {"ds", "vmin", "vmax", "R", "Rwindow"} <= set(names):
+        sequence = params.sequence() if hasattr(params, "sequence") else params
+        try:
+            check_sequence_params(sequence)
+        except ValueError as exc:
+            raise CommandError(str(exc)) from None
+
+
+def matches_csv(matches: Matches) -> str:
+    """``query_index,matched_db_index,score`` lines; NaN where there is no match."""
+    lines = ["query_index,matched_db_index,score"]
+    for query, (index, score) in enumerate(zip(matches.matched_db_index, matches.score)):
+        if index < 0:
+            lines.append(f"{query},NaN,NaN")
+        else:
+            lines.append(f"{query},{int(index)},{'NaN' if np.isnan(score) else repr(float(score))}")
+    return "\n".join(lines) + "\n"
+
+
+def minimum_frames(adapter: Matcher) -> int:
+    """The fewest images a folder must hold: ds + 1 for sequence matching, else 1."""
+    ds = getattr(adapter.params, "ds", None)
+    if ds is None:
+        return 1
+    return int(ds) + int(ds) % 2 + 1
+
+
+def run_match(args: argparse.Namespace) -> int:
+    try:
+        adapter = make_adapter(args.algorithm)
+    except UnknownAdapterError as exc:
+        raise CommandError(str(exc)) from None
+    overrides = {dest: getattr(args, dest) for dest in PARAMETER_OPTIONS if getattr(args, dest) is not None}
+    adapter = configure(adapter, overrides, dict(args.assignments))
+    validate(adapter)
+    db = read_image_folder(args.db_dir, crop=args.db_crop)
+    query = read_image_folder(args.query_dir, crop=args.query_crop)
+    if db.images.shape[1:] != query.images.shape[1:]:
+        h, w = query.images.shape[1:]
+        raise InputError(
+            args.query_dir,
+            f"query images are {w}x{h} after cropping but database images are {db.width}x{db.height}",
+        )
+    needed = minimum_frames(adapter)
+    for table, folder in ((db, args.db_dir), (query, args.query_dir)):
+        if len(table) < needed:
+            raise InputError(folder, f"has {len(table)} images; {adapter.name} needs at least ds + 1 = {needed}")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        matches = adapter.match(db.images, query.images)
+    for warning in caught:
+        print(f"{PROG} match: warning: {warning.message}", file=sys.stderr)
+    write_text(matches_csv(matches), args.output)
+    matched = int(np.sum(matches.matched_db_index >= 0))
+    print(f"{PROG} match: {len(matches)} queries, {matched} matched, written to {args.output}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "match":
+            return run_match(args)
+    except InputError as exc:
+        print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except CommandError as exc:
+        print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    parser.error(f"unknown command {args.command!r}")
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
