@@ -46,7 +46,7 @@ CONDITIONS = ("summer", "winter", "dusk")
 DEFAULT_SEED = 2013
 FPS = 25
 WIDTH, HEIGHT = 320, 180
-ROUTE_LENGTH_M = 2400.0
+ROUTE_LENGTH_M = 2500.0
 GENERATOR_VERSION = 1
 
 # Where s = 0 lies: the Nordland line near Mosjøen. Positions use a local tangent plane, which
@@ -215,6 +215,8 @@ class World:
     variant: np.ndarray  # colour of a house's walls (0-3); 1 for a kilometre post
     house: np.ndarray  # row in ``houses`` of each house, -1 for other kinds
     houses: np.ndarray  # (n_houses, 4): length, depth, wall height, roof height in metres
+    house_corners: np.ndarray  # (n_houses, 10, 3): see :func:`_house_corners`
+    house_heading: np.ndarray  # (n_houses,) direction of each house's ridge, radians
     ribbon_starts: np.ndarray  # (n_ribbons,) first and last arc length of each ribbon
     ribbon_ends: np.ndarray
     pole_side: float
@@ -282,6 +284,11 @@ def _objects(rng: np.random.Generator, route: Route, zones: np.ndarray) -> dict[
     def add(v, lateral, kind, height, width, variant=0, house=-1):
         rows.append((v, lateral, kind, height, width, rng.uniform(0.85, 1.15), variant, house))
 
+    def add_tree(v, sign, kind, clearance, height):
+        # Crown width from the height; the track is kept clear of branches by ``clearance`` metres.
+        width = height * (rng.uniform(0.55, 0.8) if kind == SPRUCE else rng.uniform(0.5, 0.62))
+        add(v, sign * (clearance + width / 2), kind, height, width)
+
     def add_house(v, lateral, length, depth, wall, roof, colour):
         houses.append((length, depth, wall, roof))
         add(v, lateral, HOUSE, wall + roof, length, colour, len(houses) - 1)
@@ -293,10 +300,8 @@ def _objects(rng: np.random.Generator, route: Route, zones: np.ndarray) -> dict[
         while v < s[-1]:
             zone = zone_at[int(v - s[0])]
             if zone == FOREST:
-                if rng.random() < 0.8:
-                    add(v, sign * rng.uniform(3.4, 6.5), SPRUCE, rng.uniform(7.0, 16.0), 0.0)
-                else:
-                    add(v, sign * rng.uniform(3.4, 6.0), BIRCH, rng.uniform(7.0, 12.0), 0.0)
+                kind = SPRUCE if rng.random() < 0.8 else BIRCH
+                add_tree(v, sign, kind, rng.uniform(2.6, 5.0), rng.uniform(7.0, 16.0 if kind == SPRUCE else 12.0))
                 v += rng.exponential(7.0) + 1.0
             elif zone == FIELD:
                 pick = rng.random()
@@ -305,15 +310,15 @@ def _objects(rng: np.random.Generator, route: Route, zones: np.ndarray) -> dict[
                     add_house(v, sign * rng.uniform(22.0, 60.0), length, depth, rng.uniform(3.0, 5.0),
                               rng.uniform(2.0, 3.5), int(rng.choice(4, p=[0.5, 0.3, 0.1, 0.1])))
                 elif pick < 0.7:
-                    add(v, sign * rng.uniform(9.0, 45.0), BIRCH, rng.uniform(6.0, 12.0), 0.0)
+                    add_tree(v, sign, BIRCH, rng.uniform(6.0, 42.0), rng.uniform(6.0, 12.0))
                 else:
-                    add(v, sign * rng.uniform(6.0, 40.0), SPRUCE, rng.uniform(6.0, 14.0), 0.0)
+                    add_tree(v, sign, SPRUCE, rng.uniform(4.0, 36.0), rng.uniform(6.0, 14.0))
                 v += rng.exponential(16.0) + 3.0
             elif zone == LAKE:
                 if rng.random() < 0.5:
                     add(v, sign * rng.uniform(4.0, 8.5), BOULDER, rng.uniform(0.5, 1.4), 0.0)
                 else:
-                    add(v, sign * rng.uniform(4.0, 7.0), BIRCH, rng.uniform(5.0, 9.0), 0.0)
+                    add_tree(v, sign, BIRCH, rng.uniform(2.8, 5.0), rng.uniform(5.0, 9.0))
                 v += rng.exponential(18.0) + 4.0
             elif zone == TOWN:
                 if rng.random() < 0.55 and (sign < 0 or abs(v - route.station_m) > 35.0):
@@ -322,7 +327,7 @@ def _objects(rng: np.random.Generator, route: Route, zones: np.ndarray) -> dict[
                               rng.uniform(1.8, 3.2), int(rng.integers(4)))
                     v += length + rng.uniform(5.0, 14.0)
                 else:
-                    add(v, sign * rng.uniform(8.0, 20.0), BIRCH, rng.uniform(6.0, 10.0), 0.0)
+                    add_tree(v, sign, BIRCH, rng.uniform(5.0, 17.0), rng.uniform(6.0, 10.0))
                     v += rng.uniform(6.0, 14.0)
             else:
                 v += 5.0
@@ -364,7 +369,13 @@ def make_world(seed: int = DEFAULT_SEED, length_m: float = ROUTE_LENGTH_M) -> Wo
     route = _make_route(rng, length_m)
     zones = _zone_plan(rng, route)
     ribbons = tuple(_ribbons(rng, route, zones))
-    return World(route=route, zones=zones, ribbons=ribbons, **_objects(rng, route, zones),
+    objects = _objects(rng, route, zones)
+    is_house = objects["house"] >= 0
+    order = np.argsort(objects["house"][is_house])
+    house_v, house_lateral = objects["v"][is_house][order], objects["lateral"][is_house][order]
+    return World(route=route, zones=zones, ribbons=ribbons, **objects,
+                 house_corners=_house_corners(route, house_v, house_lateral, objects["houses"]),
+                 house_heading=np.interp(house_v, route.s, route.heading),
                  ribbon_starts=np.array([r.v[0] for r in ribbons]), ribbon_ends=np.array([r.v[-1] for r in ribbons]))
 
 
@@ -507,8 +518,8 @@ def _hazed_array(colour: np.ndarray, distance: float, style: Style) -> np.ndarra
 
 @functools.lru_cache(maxsize=8)
 def _look(condition: str, seed: int) -> _Look:
-    style = STYLES[condition]
     rng = np.random.default_rng([seed, 1, _check_condition(condition)])
+    style = STYLES[condition]
     shape = (_PANO_ROWS, _PANO_WIDTH)
     above = (_PANO_TOP - np.arange(_PANO_ROWS, dtype=np.float32))[:, None, None]  # pixels above horizon
     up = np.clip(above / _PANO_TOP, 0.0, 1.0)
@@ -628,8 +639,10 @@ def _speed_profile(world: World, condition_index: int, seed: int) -> SpeedProfil
     curvature = np.abs(np.gradient(np.interp(s, route.s, route.heading), ds))
     line = np.minimum(25.0, np.sqrt(0.65 / np.maximum(curvature, 1e-6)))
     line = np.where(np.abs(s - route.station_m) < 250.0, np.minimum(line, 16.0), line)
-    line *= rng.uniform(0.88, 1.06) * (1.0 + 0.08 * _smooth_noise(rng, len(s), 400.0 / ds))
-    slow_at = rng.uniform(0.12, 0.9) * route.length_m
+    # Each condition has its own pace (winter drives slower) and slows down at its own place.
+    pace = (1.0, 0.88, 1.06)[condition_index] * rng.uniform(0.98, 1.02)
+    line *= pace * (1.0 + 0.08 * _smooth_noise(rng, len(s), 400.0 / ds))
+    slow_at = rng.uniform(*((0.6, 0.85), (0.1, 0.3), (0.45, 0.6))[condition_index]) * route.length_m
     line = np.where(np.abs(s - slow_at) < rng.uniform(60.0, 140.0), line * rng.uniform(0.45, 0.7), line)
 
     stop = int(round(route.station_m / ds))
@@ -1008,8 +1021,16 @@ def _draw_things(image: np.ndarray, world: World, look: _Look, pose: Pose, hill_
     kind = world.kind[index]
     visible = ((forward > 2.0) & (forward < _MAX_DISTANCE_M[kind]) & (np.abs(lateral) * scale < WIDTH)
                & (world.height[index] * scale > _MIN_PIXELS[kind]))
-    for i, f, l in zip(index[visible].tolist(), forward[visible].tolist(), lateral[visible].tolist()):
-        items.append((math.hypot(f, l), 1, (i, f, l)))
+    distance = np.hypot(forward, lateral)
+    is_house = kind == HOUSE
+    for i, d, f, l in zip(index[visible & ~is_house].tolist(), distance[visible & ~is_house].tolist(),
+                          forward[visible & ~is_house].tolist(), lateral[visible & ~is_house].tolist()):
+        items.append((d, 1, (i, f, l)))
+    houses = index[visible & is_house]
+    corners = world.house_corners[world.house[houses]]
+    points = _project(pose, corners[..., 0], corners[..., 1], corners[..., 2])
+    for i, d, house_points in zip(houses.tolist(), distance[visible & is_house].tolist(), points):
+        items.append((d, 3, (i, house_points)))
 
     if hill_face is not None and pose.s + _VIEW_M > hill_face:
         items.append((hill_face - pose.s + 1.0, 2, None))
@@ -1020,6 +1041,8 @@ def _draw_things(image: np.ndarray, world: World, look: _Look, pose: Pose, hill_
             _fill(image, *payload)
         elif what == 1:
             _draw_object(image, world, look, pose, *payload, distance)
+        elif what == 3:
+            _draw_house(image, world, look, pose, *payload, distance)
         else:
             _draw_hill_face(image, world, look, pose, hill_face)
     _draw_wires(image, world, look, pose, stop)
@@ -1085,16 +1108,13 @@ def _ellipse(image: np.ndarray, x: float, y: float, half_x: float, half_y: float
 def _draw_object(image: np.ndarray, world: World, look: _Look, pose: Pose, i: int, forward: float,
                  lateral: float, distance: float) -> None:
     kind = world.kind[i]
-    if kind == HOUSE:
-        _draw_house(image, world, look, pose, i, distance)
-        return
     scale = _FOCAL / forward
     x = WIDTH / 2 + lateral * scale
     y = pose.horizon + pose.height * scale
     height, tint = float(world.height[i]) * scale, float(world.tint[i])
     colours = look.colours
     if kind == SPRUCE:
-        half = height * 0.34 * (0.8 + (tint - 0.85) * 1.33)
+        half = float(world.width[i]) * scale / 2
         _fill_points(image, [(x + dx * half, y - dy * height) for dx, dy in _SPRUCE],
                      _hazed(colours["spruce"], distance, look, tint))
         if look.style.sun_azimuth_deg is not None and height > 20.0:
@@ -1107,7 +1127,7 @@ def _draw_object(image: np.ndarray, world: World, look: _Look, pose: Pose, i: in
         _rect(image, x, y, trunk, 0.0, height * 0.8, _hazed(colours["birch_trunk"], distance, look, tint))
         crown = _hazed(colours["birch_crown"], distance, look, tint)
         if look.style.leaves:
-            _ellipse(image, x, y - height * 0.62, height * 0.28, height * 0.36, crown)
+            _ellipse(image, x, y - height * 0.62, float(world.width[i]) * scale / 2, height * 0.36, crown)
         else:  # bare branches
             fork = (int(x * 16.0 + 0.5), int((y - height * 0.45) * 16.0 + 0.5))
             for dx, dy in _BRANCHES:
@@ -1130,71 +1150,79 @@ def _draw_object(image: np.ndarray, world: World, look: _Look, pose: Pose, i: in
         _ellipse(image, x, y, height * 0.8, height, _hazed(colours["boulder"], distance, look, tint), 180.0, 360.0)
 
 
-def _draw_house(image: np.ndarray, world: World, look: _Look, pose: Pose, i: int, distance: float) -> None:
-    """A box with a gable roof, its ridge parallel to the track; only faces turned to the camera."""
-    route = world.route
-    length, depth, wall, roof = world.houses[world.house[i]].tolist()
-    wall_colour = look.colours[f"wall{world.variant[i]}"]
+def _house_corners(route: Route, v: np.ndarray, lateral: np.ndarray, houses: np.ndarray) -> np.ndarray:
+    """World points of each house, shape (n, 10, 3) as (east, north, height).
+
+    Points 0-3 are the foot of the walls at (-L/2, left), (+L/2, left), (+L/2, right),
+    (-L/2, right) seen along the track; 4-7 the eaves above them; 8-9 the ridge's ends.
+    """
+    length, depth, wall, roof = (houses[:, k][:, None] for k in range(4))
+    along = np.array([-0.5, 0.5, 0.5, -0.5] * 2 + [-0.5, 0.5]) * length
+    across = np.array([-0.5, -0.5, 0.5, 0.5] * 2 + [0.0, 0.0]) * depth
+    height = np.concatenate([np.zeros_like(wall).repeat(4, 1), wall.repeat(4, 1), (wall + roof).repeat(2, 1)], 1)
+    heading = np.interp(v, route.s, route.heading)[:, None]
+    east, north = route.point(v, lateral)
+    east = east[:, None] + along * np.cos(heading) + across * np.sin(heading)
+    north = north[:, None] + along * np.sin(heading) - across * np.cos(heading)
+    return np.stack([east, north, height], axis=-1)
+
+
+# Faces of a house: corner indices, and the direction of the outward normal relative to the
+# house's heading (radians): the two long walls, the two gable ends, the two roof slopes.
+_WALLS = (((0, 1, 5, 4), math.pi / 2), ((2, 3, 7, 6), -math.pi / 2))
+_GABLES = (((1, 2, 6, 9, 5), 0.0), ((3, 0, 4, 8, 7), math.pi))
+_ROOFS = (((4, 5, 9, 8), math.pi / 2), ((6, 7, 8, 9), -math.pi / 2))
+
+
+def _draw_house(image: np.ndarray, world: World, look: _Look, pose: Pose, i: int, points: np.ndarray,
+                distance: float) -> None:
+    """A box with a gable roof, its ridge parallel to the track; only faces turned to the camera.
+
+    ``points`` are the pixel coordinates of the house's corners, shape (10, 2).
+    """
+    house = world.house[i]
+    wall_colour, roof_colour = look.colours[f"wall{world.variant[i]}"], look.colours["roof"]
     tint = float(world.tint[i])
-    v, offset = float(world.v[i]), float(world.lateral[i])
-    heading = float(np.interp(v, route.s, route.heading))
-    c, s = math.cos(heading), math.sin(heading)
-    centre_e = float(np.interp(v, route.s, route.east)) + offset * s
-    centre_n = float(np.interp(v, route.s, route.north)) - offset * c
-    cam_c, cam_s = math.cos(pose.heading), math.sin(pose.heading)
+    heading = float(world.house_heading[house])
+    centre = world.house_corners[house, 8:10, :2].mean(axis=0)
+    to_camera_e, to_camera_n = pose.east - float(centre[0]), pose.north - float(centre[1])
+    fixed = (points * 16.0 + 0.5).astype(np.int32)
 
-    def project(along: float, across: float, height: float) -> tuple[float, float]:
-        de = centre_e + along * c + across * s - pose.east
-        dn = centre_n + along * s - across * c - pose.north
-        forward = max(de * cam_c + dn * cam_s, 0.3)
-        return (WIDTH / 2 + _FOCAL * (de * cam_s - dn * cam_c) / forward,
-                pose.horizon + _FOCAL * (pose.height - height) / forward)
+    def draw(face: tuple[tuple[int, ...], float], colour: Colour) -> bool:
+        normal = heading + face[1]
+        if to_camera_e * math.cos(normal) + to_camera_n * math.sin(normal) <= 0.0:
+            return False
+        shade = _hazed(colour, distance, look, tint * _light(look, normal))
+        cv2.fillPoly(image, [fixed[list(face[0])]], shade, cv2.LINE_AA, 4)
+        return True
 
-    # Corners 0-3 at (-L/2, left), (+L/2, left), (+L/2, right), (-L/2, right); ridge ends 4, 5.
-    corners = [(-length / 2, -depth / 2), (length / 2, -depth / 2), (length / 2, depth / 2), (-length / 2, depth / 2)]
-    base = [project(a, b, 0.0) for a, b in corners]
-    eaves = [project(a, b, wall) for a, b in corners]
-    ridge = [project(-length / 2, 0.0, wall + roof), project(length / 2, 0.0, wall + roof)]
-    to_camera_e, to_camera_n = pose.east - centre_e, pose.north - centre_n
-
-    def facing(normal: float) -> bool:
-        return to_camera_e * math.cos(normal) + to_camera_n * math.sin(normal) > 0.0
-
-    def tone(colour: Colour, normal: float) -> Colour:
-        return _hazed(colour, distance, look, tint * _light(look, normal))
-
-    left, right = heading + math.pi / 2, heading - math.pi / 2
-    if abs(base[0][1] - eaves[0][1]) < 8.0:  # small: the wall facing the track and its roof
-        a, b, near, far, normal = (0, 1, 0, 1, left) if facing(left) else (2, 3, 1, 0, right)
-        _fill_points(image, [base[a], base[b], eaves[b], eaves[a]], tone(wall_colour, normal))
-        _fill_points(image, [eaves[a], eaves[b], ridge[far], ridge[near]], tone(look.colours["roof"], normal))
-        return
-    for a, b, normal in ((0, 1, left), (2, 3, right)):
-        if facing(normal):
-            _fill_points(image, [base[a], base[b], eaves[b], eaves[a]], tone(wall_colour, normal))
-            if abs(base[a][1] - eaves[a][1]) > 12.0:
-                _draw_windows(image, look, base[a], base[b], eaves[a], eaves[b], distance, tint)
-    for a, b, top, normal in ((1, 2, 1, heading), (3, 0, 0, heading + math.pi)):
-        if facing(normal):
-            _fill_points(image, [base[a], base[b], eaves[b], ridge[top], eaves[a]], tone(wall_colour, normal))
-    for a, b, near, far, normal in ((0, 1, 0, 1, left), (2, 3, 1, 0, right)):
-        if facing(normal):
-            _fill_points(image, [eaves[a], eaves[b], ridge[far], ridge[near]], tone(look.colours["roof"], normal))
+    small = points[4, 1] - points[0, 1] > -8.0  # walls under 8 pixels: long wall and roof only
+    for wall, roof in zip(_WALLS, _ROOFS):
+        if draw(wall, wall_colour):
+            if points[4, 1] - points[0, 1] < -12.0:
+                _draw_windows(image, look, points[list(wall[0])], distance, tint)
+            if small:
+                draw(roof, roof_colour)
+                return
+    for gable in _GABLES:
+        draw(gable, wall_colour)
+    for roof in _ROOFS:
+        draw(roof, roof_colour)
 
 
-def _draw_windows(image: np.ndarray, look: _Look, base_a: tuple[float, float], base_b: tuple[float, float],
-                  top_a: tuple[float, float], top_b: tuple[float, float], distance: float, tint: float) -> None:
+def _draw_windows(image: np.ndarray, look: _Look, wall: np.ndarray, distance: float, tint: float) -> None:
+    """Three windows on a wall given by its pixel corners (foot a, foot b, top b, top a), shape (4, 2)."""
     window = look.colours["window"]
     if not look.style.lights:
         window = _hazed(window, distance, look, tint)
+    foot_a, foot_b, top_b, top_a = wall
     for centre in (0.22, 0.5, 0.78):
         corners = []
         for du, dv in ((-0.07, 0.35), (0.07, 0.35), (0.07, 0.75), (-0.07, 0.75)):
-            u = centre + du
-            bottom = (base_a[0] + (base_b[0] - base_a[0]) * u, base_a[1] + (base_b[1] - base_a[1]) * u)
-            top = (top_a[0] + (top_b[0] - top_a[0]) * u, top_a[1] + (top_b[1] - top_a[1]) * u)
-            corners.append((bottom[0] + (top[0] - bottom[0]) * dv, bottom[1] + (top[1] - bottom[1]) * dv))
-        _fill_points(image, corners, window)
+            foot = foot_a + (foot_b - foot_a) * (centre + du)
+            top = top_a + (top_b - top_a) * (centre + du)
+            corners.append(foot + (top - foot) * dv)
+        cv2.fillPoly(image, [(np.array(corners) * 16.0 + 0.5).astype(np.int32)], window, cv2.LINE_AA, 4)
 
 
 def _draw_hill_face(image: np.ndarray, world: World, look: _Look, pose: Pose, entrance: float) -> None:
