@@ -25,8 +25,12 @@ def package_versions(names: tuple[str, ...] = PACKAGES) -> dict[str, str]:
     return found
 
 
-def git_commit(repo: str | Path = ".") -> str:
-    """The commit of ``repo``'s HEAD, with ``-dirty`` if tracked files differ from it; "unknown" outside git."""
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+
+
+def git_commit(repo: str | Path = PROJECT_ROOT) -> str:
+    """The commit of ``repo``'s HEAD (by default placebench's own checkout), with ``-dirty`` if tracked files
+    differ from it; "unknown" outside git (an installed, not checked-out, placebench)."""
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True,
                                 check=True).stdout.strip()
