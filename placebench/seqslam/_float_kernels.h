@@ -266,6 +266,61 @@ KATTR static void KNAME(search)(const float *const *rows, ptrdiff_t n, ptrdiff_t
     }
 }
 
+/* OpenSeqSLAM's patch normalisation of one image (uint8, row-major, height x width), in float64:
+ * each pixel of a whole tile becomes 127 + round((p - mean) / std), round half away from zero,
+ * saturated; NaN (a flat tile) becomes `flat` (0 in the original). Tile sums run in Matlab's
+ * column-major order; the per-pixel loop runs along image rows so that it vectorises.
+ * mean_row, std_row, pixel_row and value_row are scratch of `width` items. */
+KATTR static void KNAME(patch_normalise_image)(const uint8_t *src, uint8_t *dst, ptrdiff_t height, ptrdiff_t width,
+                                               ptrdiff_t patch, double flat, double *restrict mean_row,
+                                               double *restrict std_row, double *restrict pixel_row,
+                                               int32_t *restrict value_row)
+{
+    memcpy(dst, src, (size_t)(height * width));
+    const double count = (double)(patch * patch);
+    const ptrdiff_t covered = width / patch * patch;
+    for (ptrdiff_t y0 = 0; y0 + patch <= height; y0 += patch) {
+        for (ptrdiff_t x0 = 0; x0 < covered; x0 += patch) {
+            double total = 0.0;
+            for (ptrdiff_t x = x0; x < x0 + patch; x++)
+                for (ptrdiff_t y = y0; y < y0 + patch; y++)
+                    total += (double)src[y * width + x];
+            double mean = total / count, squares = 0.0;
+            for (ptrdiff_t x = x0; x < x0 + patch; x++)
+                for (ptrdiff_t y = y0; y < y0 + patch; y++) {
+                    double deviation = (double)src[y * width + x] - mean;
+                    double square = deviation * deviation;
+                    squares += square;
+                }
+            double std = sqrt(squares / (count - 1.0));
+            for (ptrdiff_t x = x0; x < x0 + patch; x++) {
+                mean_row[x] = mean;
+                std_row[x] = std;
+            }
+        }
+        for (ptrdiff_t y = y0; y < y0 + patch; y++) {
+            const uint8_t *restrict in = src + y * width;
+            uint8_t *restrict out = dst + y * width;
+            for (ptrdiff_t x = 0; x < covered; x++)
+                pixel_row[x] = (double)in[x];
+            for (ptrdiff_t x = 0; x < covered; x++) {
+                double z = (pixel_row[x] - mean_row[x]) / std_row[x];
+                int is_number = z == z;
+                /* |z| <= sqrt(patch^2 - 1), so truncation is floor and fits an int32. */
+                double magnitude = is_number ? fabs(z) : 0.0;
+                double whole = (double)(int32_t)magnitude;
+                double rounded = whole + (magnitude - whole >= 0.5 ? 1.0 : 0.0);
+                double value = 127.0 + (z < 0.0 ? -rounded : rounded);
+                value = value < 0.0 ? 0.0 : value;
+                value = value > 255.0 ? 255.0 : value;
+                value_row[x] = is_number ? (int32_t)value : (int32_t)flat;
+            }
+            for (ptrdiff_t x = 0; x < covered; x++)
+                out[x] = (uint8_t)value_row[x];
+        }
+    }
+}
+
 #undef PB_INLINE
 #undef LANES
 #undef pb_vf

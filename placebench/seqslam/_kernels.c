@@ -199,58 +199,25 @@ static PyObject *py_sad(PyObject *self, PyObject *args)
     return result;
 }
 
-/* Round half away from zero, as Matlab's round. */
-static double round_half_away(double z)
-{
-    double magnitude = fabs(z);
-    double whole = floor(magnitude);
-    double rounded = whole + (magnitude - whole >= 0.5 ? 1.0 : 0.0);
-    return z < 0 ? -rounded : rounded;
-}
+#if defined(HAVE_X86_PATHS)
+#define PB_PICK(name, path) \
+    ((path) == PATH_AVX512BW ? name##_avx512 : (path) == PATH_AVX2 ? name##_avx2 : name##_portable)
+#else
+#define PB_PICK(name, path) name##_portable
+#endif
 
-static void patch_normalise_image(const uint8_t *src, uint8_t *dst, Py_ssize_t height, Py_ssize_t width,
-                                  Py_ssize_t patch, int flat_to_127)
-{
-    memcpy(dst, src, (size_t)(height * width));
-    const double count = (double)(patch * patch);
-    for (Py_ssize_t y0 = 0; y0 + patch <= height; y0 += patch) {
-        for (Py_ssize_t x0 = 0; x0 + patch <= width; x0 += patch) {
-            /* Column-major order within the tile, as Matlab's p(:). */
-            double total = 0.0;
-            for (Py_ssize_t x = x0; x < x0 + patch; x++)
-                for (Py_ssize_t y = y0; y < y0 + patch; y++)
-                    total += (double)src[y * width + x];
-            double mean = total / count;
-            double squares = 0.0;
-            for (Py_ssize_t x = x0; x < x0 + patch; x++)
-                for (Py_ssize_t y = y0; y < y0 + patch; y++) {
-                    double deviation = (double)src[y * width + x] - mean;
-                    double square = deviation * deviation;
-                    squares += square;
-                }
-            double std = sqrt(squares / (count - 1.0));
-            for (Py_ssize_t y = y0; y < y0 + patch; y++)
-                for (Py_ssize_t x = x0; x < x0 + patch; x++) {
-                    double z = ((double)src[y * width + x] - mean) / std;
-                    double value;
-                    if (z != z)
-                        value = flat_to_127 ? 127.0 : 0.0;
-                    else
-                        value = 127.0 + round_half_away(z);
-                    value = value < 0.0 ? 0.0 : (value > 255.0 ? 255.0 : value);
-                    dst[y * width + x] = (uint8_t)value;
-                }
-        }
-    }
-}
+typedef void (*patch_kernel)(const uint8_t *, uint8_t *, ptrdiff_t, ptrdiff_t, ptrdiff_t, double, double *, double *,
+                             double *, int32_t *);
 
-/* patch_normalise(src, dst, height, width, patch, flat_to_127): rows are flattened images. */
+/* patch_normalise(path, src, dst, height, width, patch, flat_to_127): rows are flattened images. */
 static PyObject *py_patch_normalise(PyObject *self, PyObject *args)
 {
+    int path;
     PyObject *src_obj, *dst_obj;
     Py_ssize_t height, width, patch;
     int flat;
-    if (!PyArg_ParseTuple(args, "OOnnnp", &src_obj, &dst_obj, &height, &width, &patch, &flat))
+    if (!PyArg_ParseTuple(args, "iOOnnnp", &path, &src_obj, &dst_obj, &height, &width, &patch, &flat) ||
+        check_path(path) < 0)
         return NULL;
     Matrix src, dst;
     if (matrix_get(src_obj, &src, 1, 0, "src") < 0)
@@ -263,12 +230,20 @@ static PyObject *py_patch_normalise(PyObject *self, PyObject *args)
     if (src.rows != dst.rows || src.cols != height * width || dst.cols != height * width || patch < 1) {
         PyErr_SetString(PyExc_ValueError, "patch_normalise: shapes do not agree");
     } else {
-        Py_BEGIN_ALLOW_THREADS
-        for (Py_ssize_t i = 0; i < src.rows; i++)
-            patch_normalise_image((const uint8_t *)src.data + i * src.ld, (uint8_t *)dst.data + i * dst.ld, height,
-                                  width, patch, flat);
-        Py_END_ALLOW_THREADS
-        result = Py_NewRef(Py_None);
+        double *scratch = malloc(sizeof(double) * 4 * (size_t)(width > 0 ? width : 1));
+        if (!scratch) {
+            PyErr_NoMemory();
+        } else {
+            patch_kernel kernel = PB_PICK(patch_normalise_image, path);
+            Py_BEGIN_ALLOW_THREADS
+            for (Py_ssize_t i = 0; i < src.rows; i++)
+                kernel((const uint8_t *)src.data + i * src.ld, (uint8_t *)dst.data + i * dst.ld, height, width, patch,
+                       flat ? 127.0 : 0.0, scratch, scratch + width, scratch + 2 * width,
+                       (int32_t *)(scratch + 3 * width));
+            Py_END_ALLOW_THREADS
+            result = Py_NewRef(Py_None);
+        }
+        free(scratch);
     }
     PyBuffer_Release(&src.view);
     PyBuffer_Release(&dst.view);
@@ -283,12 +258,6 @@ typedef void (*subtract_kernel)(float *, ptrdiff_t, ptrdiff_t, ptrdiff_t, float)
 typedef void (*search_kernel)(const float *const *, ptrdiff_t, ptrdiff_t, ptrdiff_t, const int32_t *, int, int,
                               ptrdiff_t, int64_t *, float *, float *, int32_t *, float *);
 
-#if defined(HAVE_X86_PATHS)
-#define PB_PICK(name, path) \
-    ((path) == PATH_AVX512BW ? name##_avx512 : (path) == PATH_AVX2 ? name##_avx2 : name##_portable)
-#else
-#define PB_PICK(name, path) name##_portable
-#endif
 
 /* enhance_block(path, src, src_row0, n_total, dst, row_a, row_b, half) -> minimum of dst. */
 static PyObject *py_enhance_block(PyObject *self, PyObject *args)

@@ -91,9 +91,9 @@ def patch_normalise(images: np.ndarray, *, patch_size: int = 8, flat_to_127: boo
     count, height, width = images.shape
     src = np.ascontiguousarray(images).reshape(count, height * width)
     out = np.empty_like(src)
-    module = kernels.native()
+    path, module = kernels.path_number(), kernels.native()
     tasks = [
-        (src[a:b], out[a:b], height, width, int(patch_size), bool(flat_to_127))
+        (path, src[a:b], out[a:b], height, width, int(patch_size), bool(flat_to_127))
         for a, b in kernels.split_range(count, 4 * kernels.thread_count())
     ]
     kernels.run_parallel(module.patch_normalise, tasks)
