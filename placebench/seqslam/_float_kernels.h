@@ -12,6 +12,7 @@
 #ifndef PB_FLOAT_KERNELS_COMMON
 #define PB_FLOAT_KERNELS_COMMON
 #define MAX_LANES 16
+#define PREFETCH_ROWS 16 /* how many start rows ahead the search prefetches */
 /* NaN-ignoring minimum (Octave's min): a NaN never replaces a number. */
 #define PB_NANMIN(best, x) (((x) < (best) || (best) != (best)) ? (x) : (best))
 #endif
@@ -210,7 +211,18 @@ KATTR static void KNAME(search_lanes)(const float *const *rows, ptrdiff_t n, ptr
     const ptrdiff_t first = q0 - (steps - 1) / 2;
     pb_vf best = KNAME(splat)(NAN);
     pb_vi start = (pb_vi){0};
+    const int32_t reach = offsets[(ptrdiff_t)velocities * steps - 1]; /* furthest row offset */
+    const ptrdiff_t span = LANES + steps - 1;                         /* columns read per row */
     for (ptrdiff_t s = 0; s <= n; s++) {
+        /* Rows are a matrix row apart, too far for the hardware prefetcher: fetch the row this
+         * block will first need PREFETCH_ROWS iterations from now. */
+        ptrdiff_t ahead = s + reach + PREFETCH_ROWS;
+        if (ahead < n) {
+            const float *row = rows[ahead] + first;
+            for (ptrdiff_t c = 0; c < span; c += 16)
+                __builtin_prefetch(row + c, 0, 3);
+            __builtin_prefetch(row + span - 1, 0, 3);
+        }
         pb_vf lowest = KNAME(splat)(NAN);
         for (int v = 0; v < velocities; v++) {
             const int32_t *offset = offsets + (ptrdiff_t)v * steps;
