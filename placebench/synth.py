@@ -24,6 +24,7 @@ Public API
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import threading
@@ -66,7 +67,7 @@ _SLEEPER_SPACING_M = 0.6
 # The route grid extends this far before s = 0 and beyond the route length: view distance
 # plus the GPS log's margins.
 _MARGIN_M = 900.0
-_VIEW_M = 520.0
+_VIEW_M = 460.0
 _GROUND_VIEW_M = 420.0
 
 
@@ -193,6 +194,10 @@ class Ribbon:
     height_b: np.ndarray
     colour: str
     tint: float
+    east_a: np.ndarray | None = None  # world coordinates of the edges, filled in by :func:`make_world`
+    north_a: np.ndarray | None = None
+    east_b: np.ndarray | None = None
+    north_b: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -359,6 +364,12 @@ def _objects(rng: np.random.Generator, route: Route, zones: np.ndarray) -> dict[
     }
 
 
+def _placed(ribbon: Ribbon, route: Route) -> Ribbon:
+    east_a, north_a = route.point(ribbon.v, ribbon.lateral_a)
+    east_b, north_b = route.point(ribbon.v, ribbon.lateral_b)
+    return dataclasses.replace(ribbon, east_a=east_a, north_a=north_a, east_b=east_b, north_b=north_b)
+
+
 @functools.lru_cache(maxsize=4)
 def make_world(seed: int = DEFAULT_SEED, length_m: float = ROUTE_LENGTH_M) -> World:
     """Build the world of ``seed``: the same for every condition.
@@ -368,7 +379,7 @@ def make_world(seed: int = DEFAULT_SEED, length_m: float = ROUTE_LENGTH_M) -> Wo
     rng = np.random.default_rng([seed, 0])
     route = _make_route(rng, length_m)
     zones = _zone_plan(rng, route)
-    ribbons = tuple(_ribbons(rng, route, zones))
+    ribbons = tuple(_placed(ribbon, route) for ribbon in _ribbons(rng, route, zones))
     objects = _objects(rng, route, zones)
     is_house = objects["house"] >= 0
     order = np.argsort(objects["house"][is_house])
@@ -785,8 +796,8 @@ def render_traversal(
     seed : int
         Seed of the world and of every random choice of the traversal.
     duration_s : float, optional
-        Keep only the first ``duration_s`` seconds (rounded down to whole frames); the full
-        traversal (about 160-200 s, ending at the route's end) by default. A shortened
+        Keep only the first ``duration_s`` seconds (rounded down to whole frames); by default
+        the full traversal (150-195 s, from the route's start to its end). A shortened
         traversal is an exact prefix of the full one.
     route_length_m : float
         Length of the route; the whole world changes with it.
@@ -1050,24 +1061,18 @@ def _draw_things(image: np.ndarray, world: World, look: _Look, pose: Pose, hill_
 
 def _ribbon_edges(world: World, ribbon: Ribbon, part: slice, pose: Pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pixel coordinates of a ribbon's two edges, shape (K, 2) each, and distances of edge a (K,)."""
-    route = world.route
-    v = ribbon.v[part]
-    heading = np.interp(v, route.s, route.heading)
-    de = np.interp(v, route.s, route.east) - pose.east
-    dn = np.interp(v, route.s, route.north) - pose.north
-    right_e, right_n = np.sin(heading), -np.cos(heading)
     cam_c, cam_s = math.cos(pose.heading), math.sin(pose.heading)
     edges, distance = [], None
-    for lateral_m, height_m in ((ribbon.lateral_a[part], ribbon.height_a[part]),
-                                (ribbon.lateral_b[part], ribbon.height_b[part])):
-        east, north = de + lateral_m * right_e, dn + lateral_m * right_n
-        forward = east * cam_c + north * cam_s
-        lateral = east * cam_s - north * cam_c
+    for east, north, height in ((ribbon.east_a[part], ribbon.north_a[part], ribbon.height_a[part]),
+                                (ribbon.east_b[part], ribbon.north_b[part], ribbon.height_b[part])):
+        de, dn = east - pose.east, north - pose.north
+        forward = de * cam_c + dn * cam_s
+        lateral = de * cam_s - dn * cam_c
         if distance is None:
             distance = np.hypot(forward, lateral)
         ahead = np.maximum(forward, 0.3)
         points = np.stack([WIDTH / 2 + _FOCAL * lateral / ahead,
-                           pose.horizon + _FOCAL * (pose.height - height_m) / ahead], axis=-1)
+                           pose.horizon + _FOCAL * (pose.height - height) / ahead], axis=-1)
         edges.append(np.clip(points, -30000.0, 30000.0, out=points))
     return edges[0], edges[1], distance
 
@@ -1080,21 +1085,23 @@ def _distance_key(item: tuple[float, int, Any]) -> float:
 _SPRUCE = ((0.0, 1.0), (0.35, 0.72), (0.18, 0.74), (0.62, 0.46), (0.35, 0.48), (1.0, 0.12),
                     (0.12, 0.12), (0.12, 0.0), (-0.12, 0.0), (-0.12, 0.12), (-1.0, 0.12), (-0.35, 0.48),
                     (-0.62, 0.46), (-0.18, 0.74), (-0.35, 0.72))
-_SPRUCE_HALF = tuple(point for point in _SPRUCE if point[0] >= 0.0) + ((0.0, 0.0),)
+_SPRUCE_HALF = np.array([point for point in _SPRUCE if point[0] >= 0.0] + [(0.0, 0.0)])
+_SPRUCE = np.array(_SPRUCE)
+_BOX = np.array([(-1.0, 0.0), (1.0, 0.0), (1.0, 1.0), (-1.0, 1.0)])
 # Tips of a bare birch's main branches, in units of its height from the trunk's foot.
 _BRANCHES = ((-0.26, 0.78), (-0.12, 0.95), (0.05, 0.98), (0.2, 0.86), (0.27, 0.66), (-0.24, 0.58))
 
 
-def _fill_points(image: np.ndarray, points: list[tuple[float, float]], colour: Colour) -> None:
-    """Fill a polygon given as a short list of (x, y) float pixel coordinates."""
-    pts = np.array([(int(x * 16.0 + 0.5), int(y * 16.0 + 0.5)) for x, y in points], np.int32)
+def _fill_shape(image: np.ndarray, shape: np.ndarray, x: float, y: float, width: float, height: float,
+                colour: Colour) -> None:
+    """Fill ``shape`` (unit outline, (n, 2), y up) scaled by ``width`` and ``height`` pixels at (x, y)."""
+    pts = (shape * (width * 16.0, -height * 16.0) + (x * 16.0 + 0.5, y * 16.0 + 0.5)).astype(np.int32)
     cv2.fillPoly(image, [pts], colour, cv2.LINE_AA, 4)
 
 
 def _rect(image: np.ndarray, x: float, y: float, half: float, bottom: float, top: float, colour: Colour) -> None:
     """Fill the upright rectangle x +- half, from ``bottom`` to ``top`` pixels above row y."""
-    _fill_points(image, [(x - half, y - bottom), (x + half, y - bottom), (x + half, y - top), (x - half, y - top)],
-                 colour)
+    _fill_shape(image, _BOX, x, y - bottom, half, top - bottom, colour)
 
 
 def _ellipse(image: np.ndarray, x: float, y: float, half_x: float, half_y: float, colour: Colour,
@@ -1115,13 +1122,12 @@ def _draw_object(image: np.ndarray, world: World, look: _Look, pose: Pose, i: in
     colours = look.colours
     if kind == SPRUCE:
         half = float(world.width[i]) * scale / 2
-        _fill_points(image, [(x + dx * half, y - dy * height) for dx, dy in _SPRUCE],
-                     _hazed(colours["spruce"], distance, look, tint))
+        _fill_shape(image, _SPRUCE, x, y, half, height, _hazed(colours["spruce"], distance, look, tint))
         if look.style.sun_azimuth_deg is not None and height > 20.0:
             sun = math.radians(90.0 - look.style.sun_azimuth_deg)
             side = -1.0 if math.sin(sun - pose.heading) < 0.0 else 1.0  # the half turned away from the sun
-            _fill_points(image, [(x + side * dx * half, y - dy * height) for dx, dy in _SPRUCE_HALF],
-                         _hazed(colours["spruce"], distance, look, tint * 0.7))
+            _fill_shape(image, _SPRUCE_HALF, x, y, side * half, height,
+                        _hazed(colours["spruce"], distance, look, tint * 0.7))
     elif kind == BIRCH:
         trunk = max(0.12 * scale, 0.6)
         _rect(image, x, y, trunk, 0.0, height * 0.8, _hazed(colours["birch_trunk"], distance, look, tint))
@@ -1427,7 +1433,10 @@ def generate_embedded_dataset(out_dir: str | Path, *, seed: int = DEFAULT_SEED,
         "fps": FPS,
         "width": WIDTH,
         "height": HEIGHT,
-        "codec": "h264",
+        "encoding": {key: _X264[key] for key in ("vcodec", "pix_fmt", "preset", "crf", "g")},
+        # The files are byte-identical across runs with these versions (checksums below).
+        "environment": {"ffmpeg": imageio_ffmpeg.get_ffmpeg_version(), "numpy": np.__version__,
+                        "opencv": cv2.__version__},
         "route": {
             "length_m": route.length_m,
             "start_lat": ORIGIN_LAT,
