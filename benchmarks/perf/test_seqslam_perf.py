@@ -45,13 +45,17 @@ def pair_bytes(db: np.ndarray, query: np.ndarray) -> float:
     return float(len(db)) * len(query) * db[0].size
 
 
+def normalise_both(db: np.ndarray, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return patch_normalise(db), patch_normalise(query)
+
+
 # ---- 1,788 x 1,788: the shared Nordland pair ---------------------------------------------------
 
 
 def test_patch_normalisation_1788(benchmark, describe, nordland):
     db, query = nordland
     describe(images=len(db) + len(query))
-    benchmark(lambda: (patch_normalise(db), patch_normalise(query)))
+    benchmark(normalise_both, db, query)
 
 
 def test_sad_1788(benchmark, describe, nordland):
@@ -67,8 +71,13 @@ def test_enhancement_1788(benchmark, describe, nordland):
     db, query = (patch_normalise(x) for x in nordland)
     d = difference_matrix(db, query, divisor=len(db))
     work = np.empty_like(d)
+
+    def fresh_copy():
+        np.copyto(work, d)
+        return (work,), {"out": work}
+
     describe(n=len(db), m=len(query))
-    benchmark.pedantic(enhance_contrast, setup=lambda: (np.copyto(work, d), ((work,), {"out": work}))[1], rounds=20)
+    benchmark.pedantic(enhance_contrast, setup=fresh_copy, rounds=20)
 
 
 def test_search_1788(benchmark, describe, nordland):
@@ -96,7 +105,7 @@ class TestFullScaleStages:
     def test_patch_normalisation_full_scale(self, benchmark, describe, full_scale):
         db, query = full_scale
         describe(images=len(db) + len(query))
-        self.state["images"] = benchmark.pedantic(lambda: (patch_normalise(db), patch_normalise(query)), rounds=1)
+        self.state["images"] = benchmark.pedantic(normalise_both, args=(db, query), rounds=1)
 
     def test_sad_full_scale(self, benchmark, describe):
         db, query = self.state["images"]
