@@ -56,6 +56,9 @@ class SequenceMatcher(Matcher):
     """
 
     Params = SequenceParams
+    #: Class-level placeholders; each instance is named after its inner adapter, e.g. ``seq(sad)``.
+    name = "seq"
+    label = "sequence search"
     #: Not registered on its own: the registry builds it from ``seq(<variant>)``.
     variants: dict[str, dict[str, Any]] = {}
 
