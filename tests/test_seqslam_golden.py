@@ -58,7 +58,7 @@ def start_margin(dd: np.ndarray, q: int) -> str:
     first, second = np.argsort(scores, kind="stable")[:2]
     gap = (scores[second] - scores[first]) / scores[first]
     outside = np.abs(np.arange(n + 1) - first) > 5
-    third = int(np.flatnonzero(outside)[np.argmin(scores[outside])])
+    third = int(np.flatnonzero(outside)[np.nanargmin(scores[outside])])
     return (
         f"best starts {first} ({scores[first]:.9g}) and {second} ({scores[second]:.9g}): relative gap {gap:.2e}; "
         f"best outside the window {third} ({scores[third]:.9g})"
