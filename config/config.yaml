@@ -16,3 +16,9 @@ embedded:
 
 # Where the reports go, one folder per benchmark.
 reports: reports
+
+# Tiles of the quadratic work: a case's distance matrix is computed in blocks of `size` database
+# frames by `size` query frames, each its own job (the matches do not depend on the size). A case
+# of one tile is computed by its match job directly. See docs/slurm.md.
+tiles:
+  size: 512

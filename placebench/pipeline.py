@@ -178,13 +178,34 @@ def _first_valid(positions: pd.DataFrame, *, source) -> tuple[float, float]:
 # -- adapters ------------------------------------------------------------------------------------
 
 
-def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: dict[str, str | Path]) -> None:
-    """Run one adapter on a case, once per view; ``views`` maps view name -> output path."""
+def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: dict[str, str | Path],
+                plan: str | Path | None = None, tiles: list[str | Path] | None = None) -> None:
+    """Run one adapter on a case, once per view; ``views`` maps view name -> output path.
+
+    With ``plan`` (the case's tile plan, for an adapter that :mod:`placebench.tiles` can tile) the
+    matches come from the tiles: ``tiles`` lists every tile file in the plan's order; without
+    them (a case of one tile) the tiles are computed here. Without ``plan`` the adapter's
+    ``match()`` runs on the whole case.
+    """
+    from placebench.tiles import match_case, read_case_plan, read_tile_plan
+
     adapter = make_adapter(adapter_spec)
-    db_table, query_table = read_frame_table(db), read_frame_table(query)
+    names = list(views)
+    if plan is not None and tiles:
+        tile_plan = read_tile_plan(plan)
+        if len(tiles) != len(tile_plan.tiles):
+            raise InputError(plan, f"plans {len(tile_plan.tiles)} tiles, {len(tiles)} tile files given")
+        found = match_case(adapter, None, None, plan=tile_plan, views=names,
+                           tiles=dict(zip(tile_plan.tiles, tiles)))
+    else:
+        db_table, query_table = read_frame_table(db), read_frame_table(query)
+        if plan is not None:
+            tile_plan = read_case_plan(plan, db=db, n_db=len(db_table), query=query, n_query=len(query_table))
+            found = match_case(adapter, db_table.images, query_table.images, plan=tile_plan, views=names)
+        else:
+            found = {name: adapter.match(*apply_view(db_table.images, query_table.images, name)) for name in names}
     for view_name, out in views.items():
-        db_images, query_images = apply_view(db_table.images, query_table.images, view_name)
-        matches = adapter.match(db_images, query_images)
+        matches = found[view_name]
         frame = pd.DataFrame(
             {
                 "query_index": np.arange(len(matches), dtype=np.int64),

@@ -1,11 +1,15 @@
 # Adapter runs: every adapter on every case, on the full images and on every crop of the
-# viewpoint test (one job writes all views).
+# viewpoint test (one job writes all views). SeqSLAM, seq(...) and distance adapters are
+# computed by tiles (tiles.smk) that this job reads; a matcher that only implements match()
+# runs here on the whole case.
+
+
+include: "tiles.smk"
 
 
 rule adapter:
     input:
-        db="results/cases/{benchmark}/{protocol}/{pair}/db.parquet",
-        query="results/cases/{benchmark}/{protocol}/{pair}/query.parquet",
+        unpack(adapter_inputs),
     output:
         expand("results/matches/{{benchmark}}/{{protocol}}/{{pair}}/{{adapter}}/{view}.parquet", view=VIEWS),
     params:
@@ -19,4 +23,5 @@ rule adapter:
     benchmark:
         "logs/benchmarks/matches/{benchmark}/{protocol}/{pair}/{adapter}.tsv"
     run:
-        run_adapter(params.spec, db=input.db, query=input.query, views=dict(zip(VIEWS, output)))
+        run_adapter(params.spec, db=input.db, query=input.query, views=dict(zip(VIEWS, output)),
+                    plan=input.get("plan"), tiles=input.get("tiles"))

@@ -20,3 +20,12 @@ properties:
       duration_s: {type: number, exclusiveMinimum: 0}
     default: {}
   reports: {type: string, default: reports}
+  tiles:
+    description: >
+      Tiles of the quadratic work (placebench.tiles): the distance matrix of a case is computed in
+      blocks of `size` database frames by `size` query frames, each block its own job.
+    type: object
+    additionalProperties: false
+    properties:
+      size: {type: integer, minimum: 1, default: 512}
+    default: {}

@@ -1,0 +1,393 @@
+"""Tiles: an adapter's quadratic work on a case, one block of database frames against one block
+of query frames at a time.
+
+A case with ``n_db`` database and ``n_query`` query frames is cut into row blocks and column
+blocks of ``size`` frames (:class:`TilePlan`). A tile holds the distances of one row block
+against one column block for every view, float32 of shape ``(views, rows, columns)``. A tile is
+computed on its own (a separate job); the match step then reads the tiles a column strip at a
+time:
+
+- a single-image (distance) adapter: the nearest database frame of each query column;
+- a sequence adapter (SeqSLAM, ``seq(...)``): local contrast enhancement of every row from the
+  rows ``R/2`` above and below it (read across tile borders), the global minimum (combined from
+  every tile's minimum), then the sequence search of each column strip with the ``ds/2`` query
+  columns on either side (read from the neighbouring strips).
+
+Every step works on exact blocks of what the whole-matrix computation does, so the matches do not
+depend on the tile size. Adapters that only implement ``match()`` cannot be tiled and run as one job.
+A distance adapter is tiled on the contract that the distance of a pair does not depend on the
+other images of the call.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from placebench.adapters import DistanceAdapter, Matches, Matcher, nearest_matches
+from placebench.atomic import atomic_path, write_json
+from placebench.errors import InputError
+from placebench.seqslam.search import SequenceParams
+from placebench.views import apply_view
+
+#: A tile whose output path equals this variable's value fails (to test failure handling).
+FAIL_ENV = "PLACEBENCH_FAIL_TILE"
+
+
+# -- the plan --------------------------------------------------------------------------------------
+
+
+def blocks(n: int, size: int) -> list[tuple[int, int]]:
+    """``0..n`` cut into consecutive ranges ``(start, stop)`` of ``size`` (the last one shorter)."""
+    if size < 1:
+        raise ValueError(f"tile size must be a positive integer, got {size}")
+    return [(start, min(start + size, n)) for start in range(0, n, size)]
+
+
+@dataclass(frozen=True)
+class TilePlan:
+    """How a case with ``n_db`` database and ``n_query`` query frames is cut into tiles."""
+
+    n_db: int
+    n_query: int
+    size: int
+
+    @property
+    def rows(self) -> list[tuple[int, int]]:
+        """Database ranges of the row blocks."""
+        return blocks(self.n_db, self.size)
+
+    @property
+    def columns(self) -> list[tuple[int, int]]:
+        """Query ranges of the column blocks."""
+        return blocks(self.n_query, self.size)
+
+    @property
+    def tiles(self) -> list[tuple[int, int]]:
+        """Every tile as (row block, column block), row-major."""
+        return [(r, c) for r in range(len(self.rows)) for c in range(len(self.columns))]
+
+
+def plan_tiles(n_db: int, n_query: int, *, size: int) -> TilePlan:
+    return TilePlan(int(n_db), int(n_query), int(size))
+
+
+def frame_count(path: str | Path) -> int:
+    """Number of frames in a frame table, from its Parquet footer."""
+    try:
+        return pq.ParquetFile(path).metadata.num_rows
+    except OSError as exc:
+        raise InputError(path, f"not a readable frame table ({exc})") from exc
+
+
+def write_tile_plan(db: str | Path, query: str | Path, *, size: int, out: str | Path) -> None:
+    """The tile plan of the case whose frame tables are ``db`` and ``query``, as JSON."""
+    plan = plan_tiles(frame_count(db), frame_count(query), size=size)
+    write_json({"n_db": plan.n_db, "n_query": plan.n_query, "size": plan.size}, out)
+
+
+def read_tile_plan(path: str | Path) -> TilePlan:
+    try:
+        fields = json.loads(Path(path).read_text())
+        return plan_tiles(fields["n_db"], fields["n_query"], size=fields["size"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise InputError(path, f"not a tile plan ({exc})") from exc
+
+
+def read_case_plan(path: str | Path, *, db: str | Path, n_db: int, query: str | Path, n_query: int) -> TilePlan:
+    """The tile plan at ``path``, checked against the frame counts of the case's tables."""
+    plan = read_tile_plan(path)
+    for table, count, expected in ((db, n_db, plan.n_db), (query, n_query, plan.n_query)):
+        if count != expected:
+            raise InputError(table, f"has {count} frames, the tile plan {path} was made for {expected}")
+    return plan
+
+
+def tile_name(row: int, col: int) -> str:
+    return f"r{row}-c{col}"
+
+
+def tile_files(directory: str | Path, plan: TilePlan) -> dict[tuple[int, int], str]:
+    """The tile files of a (case, adapter) in ``directory``, in the plan's (row-major) order."""
+    return {(r, c): f"{directory}/{tile_name(r, c)}.npy" for r, c in plan.tiles}
+
+
+# -- how an adapter is tiled -----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class NearestTiling:
+    """A single-image method: distance blocks, then the nearest database frame of each query."""
+
+    adapter: DistanceAdapter
+
+    def distances(self, db: np.ndarray, query: np.ndarray, *, n_db: int) -> np.ndarray:
+        return np.asarray(self.adapter.distance_matrix(db, query), dtype=np.float32)
+
+
+@dataclass(frozen=True)
+class SequenceTiling:
+    """A sequence method: difference blocks, contrast enhancement, sequence search.
+
+    ``adapter`` is a ``seq(...)`` :class:`~placebench.sequence.SequenceMatcher` (blocks of its
+    inner adapter's distances) or SeqSLAM (blocks of its difference matrix, which divides by the
+    number of database frames of the whole case).
+    """
+
+    adapter: Matcher
+    params: SequenceParams
+
+    def distances(self, db: np.ndarray, query: np.ndarray, *, n_db: int) -> np.ndarray:
+        from placebench.sequence import SequenceMatcher
+
+        if isinstance(self.adapter, SequenceMatcher):
+            return np.asarray(self.adapter.inner.distance_matrix(db, query), dtype=np.float32)
+        from placebench.seqslam import difference_matrix
+
+        prepare = self.adapter.preprocess
+        return difference_matrix(prepare(db), prepare(query), divisor=n_db)
+
+
+def tiling_of(adapter: Matcher) -> NearestTiling | SequenceTiling | None:
+    """How ``adapter`` is computed by tiles; None when it cannot be (it runs as one job).
+
+    Tiled: SeqSLAM, ``seq(...)`` and distance adapters that keep the nearest-match ``match()``.
+    Not tiled: any other matcher, including a distance adapter with its own ``match()``.
+    """
+    from algorithms.seqslam import SeqSLAM
+    from placebench.seqslam.search import check_sequence_params
+    from placebench.sequence import SequenceMatcher
+
+    if isinstance(adapter, SequenceMatcher) and type(adapter).match is SequenceMatcher.match:
+        check_sequence_params(adapter.params)
+        return SequenceTiling(adapter, adapter.params)
+    if isinstance(adapter, SeqSLAM) and type(adapter).match is SeqSLAM.match:
+        if adapter.params.patch_size < 1:
+            raise ValueError(f"patch_size must be a positive integer, got {adapter.params.patch_size!r}")
+        check_sequence_params(adapter.params.sequence())
+        return SequenceTiling(adapter, adapter.params.sequence())
+    if isinstance(adapter, DistanceAdapter) and type(adapter).match is DistanceAdapter.match:
+        return NearestTiling(adapter)
+    return None
+
+
+def is_tiled(adapter: Matcher) -> bool:
+    return tiling_of(adapter) is not None
+
+
+# -- tiles -----------------------------------------------------------------------------------------
+
+
+def compute_tile(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, plan: TilePlan, row: int, col: int,
+                 views: Sequence[str]) -> np.ndarray:
+    """One tile: row block ``row`` of ``db`` against column block ``col`` of ``query``, every view.
+
+    Parameters
+    ----------
+    db : ndarray of uint8, shape (n_db, H, W), the whole case's database images.
+    query : ndarray of uint8, shape (n_query, H, W)
+
+    Returns
+    -------
+    ndarray of float32, shape (len(views), rows, columns)
+    """
+    tiling = tiling_of(adapter)
+    if tiling is None:
+        raise TypeError(f"{type(adapter).__name__} only implements match() and cannot be tiled")
+    if (len(db), len(query)) != (plan.n_db, plan.n_query):
+        raise ValueError(f"the plan is for {plan.n_db} x {plan.n_query} frames, got {len(db)} x {len(query)}")
+    (a, b), (c, d) = plan.rows[row], plan.columns[col]
+    out = np.empty((len(views), b - a, d - c), np.float32)
+    for k, name in enumerate(views):
+        db_view, query_view = apply_view(db[a:b], query[c:d], name)
+        out[k] = tiling.distances(db_view, query_view, n_db=plan.n_db)
+    return out
+
+
+def write_tile(tile: np.ndarray, path: str | Path) -> None:
+    """Write a tile as ``.npy`` atomically; the path in ``PLACEBENCH_FAIL_TILE`` fails instead."""
+    if os.environ.get(FAIL_ENV) and os.environ[FAIL_ENV] == str(path):
+        raise RuntimeError(f"{path}: failure injected by {FAIL_ENV}")
+    with atomic_path(path) as tmp, open(tmp, "wb") as handle:
+        np.save(handle, np.ascontiguousarray(tile, dtype=np.float32), allow_pickle=False)
+
+
+def read_tile(path: str | Path, *, shape: tuple[int, int, int]) -> np.ndarray:
+    """A tile file, memory-mapped, checked to be float32 of ``shape``."""
+    try:
+        tile = np.load(path, mmap_mode="r", allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise InputError(path, f"not a tile ({exc})") from exc
+    if tile.dtype != np.float32 or tile.shape != shape:
+        raise InputError(path, f"tile is {tile.dtype} {tile.shape}, the plan expects float32 {shape}")
+    return tile
+
+
+# -- reading blocks across tiles -------------------------------------------------------------------
+
+
+class TileGrid:
+    """Every tile of a case, to read any rectangle of the distance matrix of one view.
+
+    ``tiles`` maps (row block, column block) to an array of shape (views, rows, columns): a
+    memory-mapped tile file or an array in memory.
+    """
+
+    def __init__(self, plan: TilePlan, tiles: Mapping[tuple[int, int], np.ndarray]):
+        missing = [t for t in plan.tiles if t not in tiles]
+        if missing:
+            raise ValueError(f"tiles {', '.join(tile_name(*t) for t in missing[:5])} are missing")
+        self.plan = plan
+        self.tiles = tiles
+
+    @classmethod
+    def from_files(cls, plan: TilePlan, paths: Mapping[tuple[int, int], str | Path], *, views: int) -> "TileGrid":
+        tiles = {}
+        for (r, c), path in paths.items():
+            (a, b), (cc, d) = plan.rows[r], plan.columns[c]
+            tiles[(r, c)] = read_tile(path, shape=(views, b - a, d - cc))
+        return cls(plan, tiles)
+
+    def block(self, view: int, *, rows: tuple[int, int], columns: tuple[int, int]) -> np.ndarray:
+        """Rows ``rows[0]..rows[1]-1`` and columns ``columns[0]..columns[1]-1`` of view ``view``.
+
+        Returns
+        -------
+        ndarray of float32, shape (rows, columns), C-contiguous (a new array).
+        """
+        (top, bottom), (left, right) = rows, columns
+        out = np.empty((bottom - top, right - left), np.float32)
+        for r, (a, b) in enumerate(self.plan.rows):
+            if b <= top or a >= bottom:
+                continue
+            for c, (cc, d) in enumerate(self.plan.columns):
+                if d <= left or cc >= right:
+                    continue
+                r0, r1, c0, c1 = max(a, top), min(b, bottom), max(cc, left), min(d, right)
+                out[r0 - top : r1 - top, c0 - left : c1 - left] = self.tiles[(r, c)][view, r0 - a : r1 - a, c0 - cc : c1 - cc]
+        return out
+
+
+# -- matching from tiles ---------------------------------------------------------------------------
+
+
+def match_tiles(adapter: Matcher, grid: TileGrid, *, view: int) -> Matches:
+    """Matches of ``adapter`` for one view from the tiles, a column strip at a time."""
+    tiling = tiling_of(adapter)
+    if isinstance(tiling, SequenceTiling):
+        return _sequence_matches(grid, view=view, params=tiling.params)
+    if isinstance(tiling, NearestTiling):
+        return _nearest_matches(grid, view=view)
+    raise TypeError(f"{type(adapter).__name__} only implements match() and cannot be tiled")
+
+
+def _nearest_matches(grid: TileGrid, *, view: int) -> Matches:
+    plan = grid.plan
+    matched = np.full(plan.n_query, -1, np.int64)
+    score = np.full(plan.n_query, np.nan)
+    if plan.n_db == 0:
+        return Matches(matched, score)
+    for c, d in plan.columns:
+        found = nearest_matches(grid.block(view, rows=(0, plan.n_db), columns=(c, d)))
+        matched[c:d], score[c:d] = found.matched_db_index, found.score
+    return Matches(matched, score)
+
+
+def _sequence_matches(grid: TileGrid, *, view: int, params: SequenceParams) -> Matches:
+    """Contrast enhancement, global minimum and sequence search, as ``run_sequence_search`` does
+    on the whole matrix, one column strip at a time."""
+    from placebench.seqslam import effective_ds, search_block, subtract_minimum
+
+    plan = grid.plan
+    ds = effective_ds(params.ds)
+    matched = np.full(plan.n_query, -1, np.int64)
+    ratio = np.full(plan.n_query, np.nan)
+    if plan.n_db == 0:
+        return Matches(matched, ratio)
+    minimum = _enhanced_minimum(grid, view=view, R=params.R) if params.contrast_enhancement else None
+    for c, d in plan.columns:
+        # the search of queries c..d-1 reads ds/2 query columns on either side
+        left, right = max(0, c - ds // 2), min(plan.n_query, d + ds // 2)
+        if params.contrast_enhancement:
+            dd, _ = _enhanced_strip(grid, view=view, columns=(left, right), R=params.R)
+            subtract_minimum(dd, minimum, out=dd)
+        else:
+            dd = grid.block(view, rows=(0, plan.n_db), columns=(left, right))
+        matched[c:d], ratio[c:d] = search_block(
+            dd, queries=(c, d), first_column=left, n_queries=plan.n_query, ds=ds, vmin=params.vmin,
+            vmax=params.vmax, Rwindow=params.Rwindow, velocity_corrected=params.velocity_corrected_match,
+        )
+    return Matches(matched, ratio)
+
+
+def _enhanced_strip(grid: TileGrid, *, view: int, columns: tuple[int, int], R: int) -> tuple[np.ndarray, float]:
+    """All database rows of ``columns``, contrast-enhanced (minimum not yet subtracted), a row
+    block at a time from the block and R/2 rows of the blocks above and below it.
+
+    Returns
+    -------
+    (ndarray of float32, shape (n_db, columns), the strip's minimum, NaN ignored)
+    """
+    from placebench.seqslam import combine_minima, enhance_rows
+
+    n = grid.plan.n_db
+    out = np.empty((n, columns[1] - columns[0]), np.float32)
+    minima = []
+    for a, b in grid.plan.rows:
+        top, bottom = max(0, a - R // 2), min(n, b + R // 2)
+        rows = grid.block(view, rows=(top, bottom), columns=columns)
+        _, low = enhance_rows(rows, rows=(a, b), first_row=top, n_rows=n, R=R, out=out[a:b])
+        minima.append(low)
+    return out, combine_minima(minima)
+
+
+def _enhanced_minimum(grid: TileGrid, *, view: int, R: int) -> float:
+    """The minimum of the whole enhanced matrix (NaN ignored), from every column strip's."""
+    from placebench.seqslam import combine_minima
+
+    return combine_minima([_enhanced_strip(grid, view=view, columns=columns, R=R)[1]
+                           for columns in grid.plan.columns])
+
+
+# -- whole cases -----------------------------------------------------------------------------------
+
+
+def match_case(adapter: Matcher, db: np.ndarray | None, query: np.ndarray | None, *, plan: TilePlan,
+               views: Sequence[str], tiles: Mapping[tuple[int, int], str | Path] | None = None) -> dict[str, Matches]:
+    """Matches of a tiled adapter for every view, from tile files or from tiles computed here.
+
+    Parameters
+    ----------
+    db, query : ndarray of uint8, shapes (n_db, H, W) and (n_query, H, W); only read when
+        ``tiles`` is None (every tile is then computed in memory).
+    tiles : (row block, column block) -> tile file, for every tile of ``plan``.
+
+    Returns
+    -------
+    view name -> Matches with ``plan.n_query`` entries.
+    """
+    if tiles is None:
+        arrays = {(r, c): compute_tile(adapter, db, query, plan=plan, row=r, col=c, views=views) for r, c in plan.tiles}
+        grid = TileGrid(plan, arrays)
+    else:
+        grid = TileGrid.from_files(plan, tiles, views=len(views))
+    return {name: match_tiles(adapter, grid, view=k) for k, name in enumerate(views)}
+
+
+def run_tile(adapter_spec: str, *, db: str | Path, query: str | Path, plan: str | Path, row: int, col: int,
+             views: Sequence[str], out: str | Path) -> None:
+    """Compute one tile of a case for every view and write it (the tile job)."""
+    from placebench.frametable import read_frame_table
+    from placebench.registry import make_adapter
+
+    db_table, query_table = read_frame_table(db), read_frame_table(query)
+    tile_plan = read_case_plan(plan, db=db, n_db=len(db_table), query=query, n_query=len(query_table))
+    tile = compute_tile(make_adapter(adapter_spec), db_table.images, query_table.images, plan=tile_plan,
+                        row=row, col=col, views=views)
+    write_tile(tile, out)
