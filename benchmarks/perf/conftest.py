@@ -30,19 +30,19 @@ def nordland() -> tuple[np.ndarray, np.ndarray]:
     return read_image_folder(root / "summer").images, read_image_folder(root / "winter").images
 
 
-def synthetic_frames(count: int, seed: int) -> np.ndarray:
-    """Deterministic 64x32 frames of a smooth random 'route' with noise, uint8 (count, 32, 64)."""
-    rng = np.random.default_rng(seed)
-    world = rng.integers(0, 256, (32, 64 + count), dtype=np.uint8)
-    frames = np.lib.stride_tricks.sliding_window_view(world, 64, axis=1)[:count].transpose(1, 0, 2)
-    noise = rng.integers(0, 16, (count, 32, 64), dtype=np.uint8)
+def synthetic_frames(count: int, *, noise_seed: int, world_seed: int = 0) -> np.ndarray:
+    """Deterministic 64x32 frames along a random 'route' (one pixel column per frame) with noise,
+    uint8 (count, 32, 64). Two traversals of one world differ only by their noise."""
+    world = np.random.default_rng(world_seed).integers(0, 256, (32, 64 + count), dtype=np.uint8)
+    frames = np.lib.stride_tricks.sliding_window_view(world, 64, axis=1)[:, :count].transpose(1, 0, 2)
+    noise = np.random.default_rng(noise_seed).integers(0, 32, (count, 32, 64), dtype=np.uint8)
     return np.ascontiguousarray(frames) // 2 + noise
 
 
 @pytest.fixture(scope="session")
 def full_scale() -> tuple[np.ndarray, np.ndarray]:
-    """Two synthetic traversals of 35,768 frames each."""
-    return synthetic_frames(FULL_SCALE, 1), synthetic_frames(FULL_SCALE, 2)
+    """Two synthetic traversals of one route, 35,768 frames each."""
+    return synthetic_frames(FULL_SCALE, noise_seed=1), synthetic_frames(FULL_SCALE, noise_seed=2)
 
 
 @pytest.fixture
