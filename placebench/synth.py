@@ -890,9 +890,22 @@ def _render(world: World, look: _Look, pose: Pose, *, noise_index: int, seed: in
         _draw_ground(image, world, look, pose, seed, headlight_m=None)
         _draw_things(image, world, look, pose, hill_face=entrance if pose.s < entrance else None)
     image = cv2.LUT(image, look.response)
+    image = cv2.multiply(image, _vignette(), scale=1.0 / 255.0)
     bank = noise_index % len(look.noise_up)
     image = cv2.add(image, look.noise_up[bank])
     return cv2.subtract(image, look.noise_down[bank])
+
+
+@functools.cache
+def _vignette() -> np.ndarray:
+    """The lens's fall-off of light towards the corners, as uint8 gains (255 = 1), shape (H, W, 3).
+
+    It also keeps flat-shaded surfaces from being exactly uniform, as real images never are.
+    """
+    y, x = np.mgrid[0:HEIGHT, 0:WIDTH].astype(np.float64)
+    radius2 = ((x + 0.5 - WIDTH / 2) / (WIDTH / 2)) ** 2 + ((y + 0.5 - HEIGHT / 2) / (WIDTH / 2)) ** 2
+    gain = 1.0 - 0.2 * radius2
+    return np.repeat(np.round(255.0 * gain).astype(np.uint8)[..., None], 3, axis=2)
 
 
 def _draw_sky(image: np.ndarray, look: _Look, pose: Pose, seed: int) -> None:
@@ -1360,7 +1373,7 @@ def gps_csv_text(table: pd.DataFrame) -> str:
 
 # --- writing the dataset --------------------------------------------------------------------
 
-_X264 = {"vcodec": "libx264", "pix_fmt": "yuv420p", "preset": "veryfast", "crf": 27, "g": 50,
+_X264 = {"vcodec": "libx264", "pix_fmt": "yuv420p", "preset": "superfast", "crf": 28, "g": 50,
          "threads": 1, "fflags": "+bitexact", "flags:v": "+bitexact", "map_metadata": -1}
 
 

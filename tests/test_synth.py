@@ -117,7 +117,7 @@ def test_video_holds_the_rendered_frames_in_order(dataset: Path, condition: str)
         rendered = traversal.frame(index).astype(np.float64)
         error = np.abs(decoded[index] - rendered).mean()
         elsewhere = np.abs(decoded[(index + len(traversal) // 2) % len(traversal)] - rendered).mean()
-        assert error < 9.0  # lossy H.264 at CRF 27 plus 4:2:0 chroma
+        assert error < 9.0  # lossy H.264 at CRF 28 plus 4:2:0 chroma
         assert error < 0.6 * elsewhere
 
 
