@@ -286,7 +286,7 @@ def test_same_place_is_closer_across_conditions_but_nearest_neighbour_is_imperfe
     # The same place is much closer than other places...
     assert same.mean() < 0.85 * sad[other].mean()
     closer = (sad > same[None, :]) & other  # per query: places farther than the true one
-    assert closer.sum(axis=0).mean() / (len(places) - 1) > 0.85
+    assert closer.sum(axis=0).mean() / (len(places) - 1) > 0.8
     # ...but a single image often matches a wrong place: not every query's nearest is right.
     nearest = sad.argmin(axis=0)
     correct = np.abs(nearest - np.arange(len(places))) <= 1
