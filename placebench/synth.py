@@ -120,6 +120,7 @@ def _smooth_noise(rng: np.random.Generator, n: int, correlation: float) -> np.nd
 
 
 def _make_route(rng: np.random.Generator, length_m: float) -> Route:
+    """A railway alignment ``length_m`` long (plus margins), with its station and tunnel."""
     s = np.arange(-_MARGIN_M, length_m + _MARGIN_M + 1.0, 1.0)
     station_m = round(length_m * rng.uniform(0.38, 0.46))
     tunnel_start = round(length_m * rng.uniform(0.68, 0.76))
@@ -228,6 +229,8 @@ class World:
 
 
 def _zone_plan(rng: np.random.Generator, route: Route) -> np.ndarray:
+    """Zone left and right of the track along the route, int8 (2, M): random stretches of
+    forest, field, lake and village; a village at the station; a rock cut around the tunnel."""
     s = route.s
     zones = np.empty((2, len(s)), dtype=np.int8)
     weights = np.array([0.42, 0.30, 0.16, 0.12])
@@ -254,6 +257,7 @@ def _zone_runs(zones: np.ndarray, s: np.ndarray, side: int, zone: int) -> list[t
 
 
 def _ribbons(rng: np.random.Generator, route: Route, zones: np.ndarray) -> list[Ribbon]:
+    """Forest edges (near in forests, far beyond fields and lakes), rock cut walls, the platform."""
     ribbons: list[Ribbon] = []
     for side, sign in ((0, -1.0), (1, 1.0)):
         for start, end in _zone_runs(zones, route.s, side, FOREST):
@@ -283,6 +287,7 @@ def _ribbons(rng: np.random.Generator, route: Route, zones: np.ndarray) -> list[
 
 
 def _objects(rng: np.random.Generator, route: Route, zones: np.ndarray) -> dict[str, Any]:
+    """Trees, houses, poles, lamps and signs by zone, as the object columns of :class:`World`."""
     rows: list[tuple[float, float, int, float, float, float, int, int]] = []
     houses: list[tuple[float, float, float, float]] = []
 
@@ -1127,6 +1132,7 @@ def _ellipse(image: np.ndarray, x: float, y: float, half_x: float, half_y: float
 
 def _draw_object(image: np.ndarray, world: World, look: _Look, pose: Pose, i: int, forward: float,
                  lateral: float, distance: float) -> None:
+    """Object ``i`` (not a house) as an upright billboard, ``forward`` and ``lateral`` metres away."""
     kind = world.kind[i]
     scale = _FOCAL / forward
     x = WIDTH / 2 + lateral * scale
@@ -1157,10 +1163,12 @@ def _draw_object(image: np.ndarray, world: World, look: _Look, pose: Pose, i: in
         _rect(image, x, y, max(0.13 * scale, 0.5), 0.0, height, pole)
         if kind == POLE:
             _rect(image, x, y, 0.7 * scale, height * 0.94, height * 0.97, pole)
-        else:
+        else:  # the lamp's or signal's light: a larger, unhazed glow when lights are on
             radius = max(0.25 * scale, 0.8) * (2.2 if look.style.lights else 1.0)
             light = colours["light" if kind == LAMP else "signal"]
-            _ellipse(image, x, y - height, radius, radius, light if look.style.lights else _hazed(light, distance, look))
+            if not look.style.lights:
+                light = _hazed(light, distance, look)
+            _ellipse(image, x, y - height, radius, radius, light)
     elif kind == SIGN:
         _rect(image, x, y, max(0.04 * scale, 0.5), 0.0, height, _hazed(colours["pole"], distance, look))
         _rect(image, x, y, float(world.width[i]) * scale / 2, height - 0.6 * scale, height,
