@@ -9,6 +9,7 @@ tests skip with the reason.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import time
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from tile_helpers import MINI_BENCHMARK, differing_tables, executed_outputs, make_mini_project, run_snakemake, table_files
 
 pytestmark = pytest.mark.slurm
 
@@ -100,3 +102,52 @@ def test_cluster_runs_a_batch_job_on_its_node_with_the_requested_memory(slurm_cl
     log = slurm_cluster.controller_log.read_text()
     assert f"sched: Allocate JobId={job_id} NodeList=localhost" in log
     assert f"_job_complete: JobId={job_id} done" in log
+
+
+# -- the workflow under SLURM ----------------------------------------------------------------------
+
+SUBMITTED = re.compile(r"Job (\d+) has been submitted with SLURM jobid (\d+) \(log: (\S+)\)")
+SLURM_BENCHMARK = {**MINI_BENCHMARK, "protocols": {"seasons": MINI_BENCHMARK["protocols"]["seasons"]}}
+#: 30 x 30 frames in 16-frame tiles: 2 x 2 tiles for each of the two adapters.
+SLURM_TILE_SIZE = 16
+SLURM_LIMIT_S = 600
+
+
+def test_workflow_on_slurm_gives_the_local_tables_and_really_runs_on_slurm(slurm_cluster, embedded_mini_dataset,
+                                                                          tmp_path):
+    local = make_mini_project(tmp_path / "local", embedded_mini_dataset, tile_size=SLURM_TILE_SIZE,
+                              benchmark=SLURM_BENCHMARK)
+    started = time.monotonic()
+    local_run = run_snakemake(local, "--profile", str(ROOT / "profiles" / "local"), "all")
+    local_s = time.monotonic() - started
+    assert local_run.returncode == 0, local_run.stderr[-4000:]
+
+    cluster = make_mini_project(tmp_path / "slurm", embedded_mini_dataset, tile_size=SLURM_TILE_SIZE,
+                                benchmark=SLURM_BENCHMARK)
+    started = time.monotonic()
+    slurm_run = run_snakemake(
+        cluster, "--profile", str(ROOT / "profiles" / "slurm"), "--slurm-init-seconds-before-status-checks", "2",
+        "all", prefix=("timeout", "-k", "10", str(SLURM_LIMIT_S)), timeout_s=SLURM_LIMIT_S,
+    )
+    slurm_s = time.monotonic() - started
+    print(f"local run {local_s:.1f} s, SLURM run {slurm_s:.1f} s")
+    assert slurm_run.returncode == 0, slurm_run.stderr[-6000:]
+
+    assert differing_tables(local, cluster) == []
+    assert {"results/tables/mini/metrics.csv", "reports/mini/leaderboard.csv"} <= {str(p) for p in table_files(cluster)}
+
+    # SLURM really ran every job: each was submitted, scheduled on the node and completed there
+    submitted = SUBMITTED.findall(slurm_run.stderr)
+    steps = int(re.findall(r"(\d+) of \d+ steps \(100%\) done", slurm_run.stderr)[-1])
+    assert len(submitted) == steps - 1  # every job but the target rule `all`
+    log = slurm_cluster.controller_log.read_text()
+    rules = []
+    for _, job_id, _ in submitted:
+        record = slurm_cluster.job_record(job_id)
+        assert record["JobState"] == "COMPLETED", record
+        assert record["NodeList"] == "localhost" and Path(record["WorkDir"]) == cluster
+        assert f"_job_complete: JobId={job_id} done" in log
+        rules.append(record["Comment"].split("_wildcards_")[0].removeprefix("rule_"))
+    assert rules.count("tile") == 2 * 4
+    assert {"tile_plan", "adapter", "evaluate", "frames", "report"} <= set(rules)
+    assert executed_outputs(local_run.stderr, "tile") and len(executed_outputs(local_run.stderr, "tile")) == 8
