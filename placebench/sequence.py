@@ -68,7 +68,7 @@ class SequenceMatcher(Matcher):
         super().__init__(params, **overrides)
         self.inner = inner
         self.name = f"seq({inner.name})"
-        self.label = f"{inner.label} + sequence search"
+        self.label = f"seq({inner.label})"
 
     def match(self, db: np.ndarray, query: np.ndarray) -> Matches:
         check_sequence_params(self.params)
