@@ -64,8 +64,11 @@ def slurm_cluster(tmp_path_factory) -> SlurmCluster:
         pytest.skip(reason)
     state = tmp_path_factory.mktemp("slurm")
     try:
+        # the watcher stops the daemons even if this session is killed before its teardown
         started = subprocess.run([str(CI_SLURM / "start.sh"), str(state)], capture_output=True, text=True,
-                                 timeout=180)
+                                 timeout=180, env={**os.environ, "PLACEBENCH_SLURM_OWNER_PID": str(os.getpid())})
+        if started.returncode == 3:
+            pytest.skip(f"another SLURM test cluster is running on this machine: {started.stderr.strip()}")
         if started.returncode != 0:
             pytest.fail(f"SLURM test cluster did not start:\n{started.stdout}\n{started.stderr}")
         yield SlurmCluster(state)

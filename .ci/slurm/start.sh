@@ -6,7 +6,8 @@
 #
 # The configuration is written to STATE_DIR/slurm.conf and to /etc/slurm/slurm.conf: the
 # Snakemake SLURM executor removes SLURM_* variables (SLURM_CONF too) before its inner srun.
-# Needs root. Refuses to overwrite an /etc/slurm/slurm.conf that it did not write.
+# Needs root. Refuses to overwrite an /etc/slurm/slurm.conf that it did not write (exit 1), or
+# to start a second cluster while one is up (exit 3).
 set -euo pipefail
 
 state=$(realpath -m "${1:-/tmp/placebench-slurm}")
@@ -22,8 +23,8 @@ if [ -f "$system_conf" ] && ! grep -qF "$marker" "$system_conf"; then
     exit 1
 fi
 if [ -f "$system_conf" ] && timeout 5 scontrol ping 2>/dev/null | grep -q "is UP"; then
-    echo "slurm: a controller from an earlier start is still up; run .ci/slurm/stop.sh on its state folder" >&2
-    exit 1
+    echo "slurm: a test cluster from another start is up; stop it with .ci/slurm/stop.sh on its state folder" >&2
+    exit 3
 fi
 
 mkdir -p "$state/pids" "$state/ctld" "$state/spool" "$state/munge"
@@ -48,6 +49,15 @@ wait_for() {
     done
     return 1
 }
+
+# -- a watcher: when PLACEBENCH_SLURM_OWNER_PID (e.g. a test session) ends, even killed, it stops
+# the cluster with stop.sh ---------------------------------------------------------------------------
+owner=${PLACEBENCH_SLURM_OWNER_PID:-}
+if [ -n "$owner" ]; then
+    setsid bash -c 'while kill -0 "$0" 2>/dev/null; do sleep 2; done; exec "$1" "$2"' \
+        "$owner" "$(dirname "$(realpath "$0")")/stop.sh" "$state" </dev/null >"$state/watcher.out" 2>&1 &
+    echo $! >"$state/pids/watcher.pid"
+fi
 
 # -- munge: the authentication daemon, run as the munge user -----------------------------------
 install -d -o munge -g munge -m 0755 /run/munge

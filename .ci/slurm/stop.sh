@@ -1,12 +1,10 @@
 #!/usr/bin/env bash
-# Stop the daemons that start.sh started, by the PIDs it recorded in STATE_DIR/pids/.
+# Stop the daemons that start.sh started (and its watcher), by the PIDs it recorded in STATE_DIR/pids/.
 #
 #   .ci/slurm/stop.sh [STATE_DIR]         (default /tmp/placebench-slurm)
 set -uo pipefail
 
 state=$(realpath -m "${1:-/tmp/placebench-slurm}")
-marker="# written by placebench .ci/slurm/start.sh"
-
 # Node daemon first, then the controller, then munge.
 for name in slurmd slurmctld munged; do
     pidfile="$state/pids/$name.pid"
@@ -27,6 +25,16 @@ for name in slurmd slurmctld munged; do
     fi
     rm -f "$pidfile"
 done
-if [ -f /etc/slurm/slurm.conf ] && grep -qF "$marker" /etc/slurm/slurm.conf; then
+# The watcher of the owner process, unless this is the watcher itself (it execs stop.sh).
+pidfile="$state/pids/watcher.pid"
+if [ -f "$pidfile" ]; then
+    pid=$(cat "$pidfile")
+    if [ "$pid" != "$$" ] && [ -r "/proc/$pid/cmdline" ] && tr '\0' ' ' <"/proc/$pid/cmdline" | grep -q "stop.sh"; then
+        kill -TERM "$pid" 2>/dev/null && echo "slurm: stopped the watcher ($pid)"
+    fi
+    rm -f "$pidfile"
+fi
+# The system-wide copy goes only if it is still the one this start wrote.
+if [ -f "$state/slurm.conf" ] && cmp -s "$state/slurm.conf" /etc/slurm/slurm.conf; then
     rm -f /etc/slurm/slurm.conf
 fi
