@@ -82,7 +82,7 @@ def frame_count(path: str | Path) -> int:
     """Number of frames in a frame table, from its Parquet footer."""
     try:
         return pq.ParquetFile(path).metadata.num_rows
-    except OSError as exc:
+    except (OSError, ValueError) as exc:
         raise InputError(path, f"not a readable frame table ({exc})") from exc
 
 
@@ -222,7 +222,7 @@ def read_tile(path: str | Path, *, shape: tuple[int, int, int]) -> np.ndarray:
     """A tile file, memory-mapped, checked to be float32 of ``shape``."""
     try:
         tile = np.load(path, mmap_mode="r", allow_pickle=False)
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, EOFError) as exc:
         raise InputError(path, f"not a tile ({exc})") from exc
     if tile.dtype != np.float32 or tile.shape != shape:
         raise InputError(path, f"tile is {tile.dtype} {tile.shape}, the plan expects float32 {shape}")

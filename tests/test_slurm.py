@@ -153,4 +153,4 @@ def test_workflow_on_slurm_gives_the_local_tables_and_really_runs_on_slurm(slurm
         rules.append(record["Comment"].split("_wildcards_")[0].removeprefix("rule_"))
     assert rules.count("tile") == 2 * 4
     assert {"tile_plan", "adapter", "evaluate", "frames", "report"} <= set(rules)
-    assert executed_outputs(local_run.stderr, "tile") and len(executed_outputs(local_run.stderr, "tile")) == 8
+    assert len(executed_outputs(local_run.stderr, "tile")) == 2 * 4  # the local run used the same tiles

@@ -69,6 +69,17 @@ def test_tile_plan_file_holds_the_case_sizes_and_is_checked_against_the_case(tmp
         read_case_plan(tmp_path / "plan.json", db="db", n_db=9, query="query", n_query=6)
 
 
+def test_unreadable_plan_or_case_table_is_an_input_error_naming_the_file(tmp_path):
+    from placebench.tiles import frame_count, read_tile_plan
+
+    (tmp_path / "plan.json").write_text('{"n_db": 3}')
+    with pytest.raises(InputError, match=re.escape(str(tmp_path / "plan.json")) + ": not a tile plan"):
+        read_tile_plan(tmp_path / "plan.json")
+    (tmp_path / "db.parquet").write_bytes(b"not parquet")
+    with pytest.raises(InputError, match=re.escape(str(tmp_path / "db.parquet")) + ": not a readable frame table"):
+        frame_count(tmp_path / "db.parquet")
+
+
 # -- which adapters are tiled -----------------------------------------------------------------------
 
 
