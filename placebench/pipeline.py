@@ -22,7 +22,7 @@ from placebench.cases import CaseData, alternate_split_positions, frames_of_frac
 from placebench.errors import InputError
 from placebench.frametable import read_frame_table, write_frame_table
 from placebench.groundtruth import GroundTruth, by_frame_sync, by_position, from_pairs
-from placebench.registry import make_adapter, output_name
+from placebench.registry import display_label, make_adapter, output_name
 from placebench.views import apply_view
 
 TABLE_META = b"placebench"
@@ -213,7 +213,8 @@ def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: 
                 "score": matches.score.astype(np.float64),
             }
         )
-        meta = {"adapter": adapter_spec, "label": adapter.label, "parameters": adapter.describe(), "view": view_name}
+        meta = {"adapter": adapter_spec, "label": display_label(adapter_spec), "parameters": adapter.describe(),
+                "view": view_name}
         write_table(frame, out, metadata=meta)
 
 
@@ -273,7 +274,7 @@ def loop_closure(bench: Benchmark, sequence: str, adapter_spec: str, *, frames: 
     exclusion = int(bench.loop_closure["exclusion_frames"])
     self_similarity_figure(distances, path=out_figure, title=f"{sequence}: {adapter.label} self-similarity")
     row = {"benchmark": bench.name, "sequence": sequence, "adapter": output_name(adapter_spec),
-           "label": adapter.label, "exclusion_frames": exclusion, "n_frames": len(images)}
+           "label": display_label(adapter_spec), "exclusion_frames": exclusion, "n_frames": len(images)}
     place = _sequence_places(bench, tables, positions)
     if place is not None:
         xy, radius = place

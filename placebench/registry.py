@@ -94,6 +94,15 @@ def make_adapter(spec: str) -> Matcher:
     return cls(**overrides)
 
 
+def display_label(spec: str) -> str:
+    """A label that tells variants apart: ``SeqSLAM``, ``SeqSLAM (seqslam-ds20)``, ``seq(HOG)``."""
+    match = _SEQ.match(spec)
+    if match:
+        return f"seq({display_label(match.group('inner') or match.group('inner2'))})"
+    adapter = make_adapter(spec)
+    return adapter.label if spec == adapter.name else f"{adapter.label} ({spec})"
+
+
 def is_known(spec: str) -> bool:
     """True if ``spec`` names a registered variant or a valid ``seq(...)`` wrapper."""
     try:

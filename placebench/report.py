@@ -8,6 +8,7 @@ present; otherwise it is listed as unranked with the missing views named.
 from __future__ import annotations
 
 import html
+from fractions import Fraction
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -94,6 +95,7 @@ def alternate_split_table(metrics: pd.DataFrame, *, protocol: str) -> pd.DataFra
     rows["offset"] = rows["pair"].str.extract(r"-o(\d+of\d+)$")[0].str.replace("of", "/")
     rows["correct %"] = 100 * rows["recall_at_1"]
     table = rows.pivot_table(index="label", columns="offset", values="correct %", aggfunc="mean")
+    table = table[sorted(table.columns, key=Fraction)]
     return table.reset_index().rename(columns={"label": "adapter"})
 
 

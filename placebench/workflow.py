@@ -11,7 +11,7 @@ from placebench.benchmark import Benchmark
 from placebench.frametable import read_frame_table, sha256_file
 from placebench.pipeline import collect, frame_positions, video_clock
 from placebench.provenance import git_commit, package_versions
-from placebench.registry import make_adapter, output_name
+from placebench.registry import display_label, make_adapter, output_name
 
 
 def dataset_available(bench: Benchmark, data: dict[str, str | None], *, generated: dict[str, str]) -> str | None:
@@ -45,7 +45,7 @@ def traversal_positions(traversal: str, spec: dict, *, frames: str, gps: str, ca
 
 
 def adapter_label(spec: str) -> str:
-    return make_adapter(spec).label
+    return display_label(spec)
 
 
 def collect_tables(metrics: list[str], curves: list[str], *, out) -> None:
