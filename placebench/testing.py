@@ -59,19 +59,20 @@ def check_matches(adapter: Matcher, db: np.ndarray, query: np.ndarray) -> Matche
     return found
 
 
-def check_adapter(cls: type[Matcher], *, n_db: int = 40, n_query: int = 33, min_recall: float = 0.6) -> None:
+def check_adapter(cls: type[Matcher], *, n_db: int = 40, n_query: int = 33, min_accuracy: float = 0.8) -> None:
     """The whole contract for the default variant of ``cls``.
 
     Checks the class, then on smooth random routes of 64x32 and 48x32 images with n_db != n_query:
-    form of the output, no mutation of inputs, determinism, and that a query set made of the
-    database's own images with slight noise is mostly matched to the right place.
+    form of the output, no mutation of inputs, determinism, and that a query traversal made of a
+    stretch of the database's own images with slight noise is matched to the right places: at least
+    half of the queries matched, and at least ``min_accuracy`` of the matches right.
     """
     check_class(cls)
     adapter = cls()
     for height, width in SIZES:
         db = synthetic_route(n_db, height=height, width=width, seed=1)
         rng = np.random.default_rng(2)
-        picks = np.sort(rng.choice(n_db, size=n_query, replace=False))
+        picks = np.arange(n_query) + (n_db - n_query) // 2
         noisy = db[picks].astype(np.int16) + rng.integers(-3, 4, size=db[picks].shape)
         query = np.clip(noisy, 0, 255).astype(np.uint8)
         first = check_matches(adapter, db, query)
@@ -79,8 +80,9 @@ def check_adapter(cls: type[Matcher], *, n_db: int = 40, n_query: int = 33, min_
         assert np.array_equal(first.matched_db_index, second.matched_db_index), "matches differ between two runs"
         assert np.array_equal(first.score, second.score, equal_nan=True), "scores differ between two runs"
         matched = first.matched_db_index >= 0
-        recall = float(np.mean(first.matched_db_index[matched] == picks[matched])) * matched.mean()
-        assert recall >= min_recall, f"only {recall:.2f} of near-identical queries matched correctly at {width}x{height}"
+        assert matched.mean() >= 0.5, f"only {matched.mean():.2f} of the queries matched at {width}x{height}"
+        accuracy = float(np.mean(first.matched_db_index[matched] == picks[matched]))
+        assert accuracy >= min_accuracy, f"only {accuracy:.2f} of the matches right at {width}x{height}"
         if isinstance(adapter, DistanceAdapter):
             distances = adapter.distance_matrix(db, query)
             assert distances.shape == (n_db, n_query), f"distance matrix has shape {distances.shape}"

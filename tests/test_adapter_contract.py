@@ -54,6 +54,20 @@ class _WrongLength(Matcher):
         return Matches(np.zeros(1, np.int64), np.zeros(1))
 
 
+class _Reversed(DistanceAdapter):
+    """Prefers the most different image: well-formed output, wrong matches."""
+
+    name = "reversed"
+    label = "reversed"
+    Params = _P
+    variants = {"reversed": {}}
+
+    def distance_matrix(self, db, query):
+        a = db.reshape(len(db), -1).astype(np.float32)
+        b = query.reshape(len(query), -1).astype(np.float32)
+        return -np.abs(a[:, None, :] - b[None, :, :]).sum(axis=2)
+
+
 class _NoDefault(_WrongLength):
     name = "nodefault"
     variants = {"something": {}}
@@ -61,7 +75,12 @@ class _NoDefault(_WrongLength):
 
 @pytest.mark.parametrize(
     "cls, message",
-    [(_MutatingAdapter, "modified its input"), (_WrongLength, "matches for"), (_NoDefault, "default variant")],
+    [
+        (_MutatingAdapter, "modified its input"),
+        (_WrongLength, "matches for"),
+        (_NoDefault, "default variant"),
+        (_Reversed, "of the matches right"),
+    ],
 )
 def test_kit_rejects_broken_adapters(cls, message):
     with pytest.raises(AssertionError, match=message):

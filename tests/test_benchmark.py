@@ -29,7 +29,7 @@ BASE = {
 
 def write(tmp_path, definition):
     path = tmp_path / "bench.yaml"
-    path.write_text(yaml.safe_dump(definition))
+    path.write_text(yaml.safe_dump(definition, sort_keys=False))
     return path
 
 
