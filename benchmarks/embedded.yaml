@@ -24,12 +24,14 @@ protocols:
     fps: 12
     step_s: 3
     offsets: ["1/6", "1/3", "1/2", "2/3", "5/6"]
-adapters: [seqslam, sad, hog, seq(sad), seq(hog), seqslam-no-contrast, seqslam-no-patchnorm]
+adapters: [seqslam, sad, hog, seq(sad), seq(hog)]
 experiments:
-  ablation:
-    title: Ablation of contrast enhancement and patch normalisation
-    description: SeqSLAM as is, without local contrast enhancement, and without patch normalisation.
-    adapters: [seqslam, seqslam-no-contrast, seqslam-no-patchnorm]
+  sequence-search-under-viewpoint:
+    title: A viewpoint-tolerant difference under the sequence search
+    description: >
+      Does a more tolerant image difference (HOG) under the sequence search recover what SAD loses
+      when the view shifts?
+    adapters: [seqslam, sad, hog, seq(sad), seq(hog)]
 loop_closure:
   sequences: [[summer], [summer, winter]]
   adapters: [sad, hog]

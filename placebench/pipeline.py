@@ -226,21 +226,26 @@ def read_matches(path: str | Path) -> Matches:
 # -- evaluation ----------------------------------------------------------------------------------
 
 
-def evaluate(gt: str | Path, *, matches: dict[str, str | Path], out_metrics: str | Path, out_curves: str | Path,
-             labels: dict[str, str]) -> None:
-    """Metrics of one adapter on one case for every view (``matches``: view -> matches file)."""
+def evaluate(gt: str | Path, *, runs: list[dict], labels: dict[str, str], out_metrics: str | Path,
+             out_curves: str | Path) -> None:
+    """Metrics of every adapter and view on one case.
+
+    ``runs`` lists one dict per matches file: ``adapter``, ``label``, ``view`` and ``path``;
+    ``labels`` (benchmark, protocol, pair) are copied into every row.
+    """
     from placebench.groundtruth import read_ground_truth
 
     truth = read_ground_truth(gt)
     rows, curves = [], []
-    for view_name, path in matches.items():
-        found = read_matches(path)
+    for run in runs:
+        found = read_matches(run["path"])
         if len(found) != truth.n_query:
-            raise InputError(path, f"has {len(found)} queries, the ground truth {gt} has {truth.n_query}")
-        rows.append({**labels, "view": view_name, **metrics.summarise(found, truth)})
+            raise InputError(run["path"], f"has {len(found)} queries, the ground truth {gt} has {truth.n_query}")
+        keys = {**labels, "adapter": run["adapter"], "label": run["label"], "view": run["view"]}
+        rows.append({**keys, **metrics.summarise(found, truth)})
         curve = metrics.pr_curve(found, truth)
-        curves.append(pd.DataFrame({**labels, "view": view_name, "threshold": curve.threshold,
-                                    "precision": curve.precision, "recall": curve.recall}))
+        curves.append(pd.DataFrame({**keys, "threshold": curve.threshold, "precision": curve.precision,
+                                    "recall": curve.recall}))
     write_table(pd.DataFrame(rows), out_metrics, metadata={"ground_truth": truth.kind, "tolerance": truth.tolerance})
     write_table(pd.concat(curves, ignore_index=True), out_curves)
 

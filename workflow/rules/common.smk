@@ -106,11 +106,7 @@ def adapter_spec(wildcards):
 
 def benchmark_parts(wildcards, kind):
     bench = BENCHMARKS[wildcards.benchmark]
-    return [
-        f"results/metrics/{bench.name}/{case.protocol}/{case.pair}/{adapter}.{kind}.parquet"
-        for case in bench.cases()
-        for adapter in bench.adapter_outputs
-    ]
+    return [f"results/metrics/{bench.name}/{case.protocol}/{case.pair}.{kind}.parquet" for case in bench.cases()]
 
 
 def metric_parts(wildcards):
@@ -119,6 +115,26 @@ def metric_parts(wildcards):
 
 def curve_parts(wildcards):
     return benchmark_parts(wildcards, "curves")
+
+
+def case_runs(wildcards):
+    """One entry per matches file of a case: every adapter of the benchmark on every view."""
+    bench = BENCHMARKS[wildcards.benchmark]
+    base = f"results/matches/{bench.name}/{wildcards.protocol}/{wildcards.pair}"
+    return [
+        {"adapter": output_name(spec), "label": adapter_label(spec), "view": view,
+         "path": f"{base}/{output_name(spec)}/{view}.parquet"}
+        for spec in bench.adapters
+        for view in VIEWS
+    ]
+
+
+def case_matches(wildcards):
+    return [run["path"] for run in case_runs(wildcards)]
+
+
+def case_labels(wildcards):
+    return {"benchmark": wildcards.benchmark, "protocol": wildcards.protocol, "pair": wildcards.pair}
 
 
 def report_inputs(wildcards):
@@ -148,17 +164,6 @@ def route_logs(bench):
 
 def report_route_logs(wildcards):
     return route_logs(BENCHMARKS[wildcards.benchmark])
-
-
-def evaluation_labels(wildcards):
-    bench = BENCHMARKS[wildcards.benchmark]
-    return {
-        "benchmark": bench.name,
-        "protocol": wildcards.protocol,
-        "pair": wildcards.pair,
-        "adapter": wildcards.adapter,
-        "label": adapter_label(adapter_spec(wildcards)),
-    }
 
 
 def loop_targets(bench):

@@ -1,25 +1,25 @@
-# Metrics per (case, adapter, view), then one table per benchmark.
+# Metrics per case (every adapter and view of it), then one table per benchmark.
 
 
 rule evaluate:
     input:
         gt="results/cases/{benchmark}/{protocol}/{pair}/gt.parquet",
-        matches=expand("results/matches/{{benchmark}}/{{protocol}}/{{pair}}/{{adapter}}/{view}.parquet", view=VIEWS),
+        matches=case_matches,
     output:
-        metrics="results/metrics/{benchmark}/{protocol}/{pair}/{adapter}.metrics.parquet",
-        curves="results/metrics/{benchmark}/{protocol}/{pair}/{adapter}.curves.parquet",
+        metrics="results/metrics/{benchmark}/{protocol}/{pair}.metrics.parquet",
+        curves="results/metrics/{benchmark}/{protocol}/{pair}.curves.parquet",
+    params:
+        runs=case_runs,
+        labels=case_labels,
     threads: 1
     resources:
         mem_mb=1000,
         runtime=10,
     log:
-        "logs/metrics/{benchmark}/{protocol}/{pair}/{adapter}.log",
+        "logs/metrics/{benchmark}/{protocol}/{pair}.log",
     run:
-        evaluate(
-            input.gt, matches=dict(zip(VIEWS, input.matches)),
-            out_metrics=output.metrics, out_curves=output.curves,
-            labels=evaluation_labels(wildcards),
-        )
+        evaluate(input.gt, runs=params.runs, labels=params.labels, out_metrics=output.metrics,
+                 out_curves=output.curves)
 
 
 rule collect_metrics:
