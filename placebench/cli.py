@@ -20,6 +20,7 @@ import numpy as np
 from placebench.adapters import Matcher, Matches
 from placebench.atomic import write_text
 from placebench.errors import InputError
+from placebench.gtfiles import read_corridor_npy, write_pairs_csv
 from placebench.images import read_image_folder
 from placebench.registry import UnknownAdapterError, make_adapter
 from placebench.sequence import SequenceMatcher
@@ -120,7 +121,32 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=VALUE",
         help="set any other parameter of the algorithm by its name (repeatable)",
     )
+    convert = commands.add_parser(
+        "convert-gt",
+        help="convert a dataset's own ground-truth file into placebench's query_index,db_index CSV",
+        description=(
+            "Convert a ground-truth file in another project's format into a CSV with the header "
+            "query_index,db_index (0-based positions in file-name order, one row per true pair), which "
+            "benchmark definitions read with ground_truth: {kind: pairs, file: ...}. FORMAT 'corridor' reads "
+            "the Corridor dataset's ground_truth_new.npy, a pickled array of [query_index, [reference "
+            "indices]] rows, without running any code from the pickle."
+        ),
+    )
+    convert.add_argument("format", metavar="FORMAT", choices=["corridor"], help="the input's format: corridor")
+    convert.add_argument("source", metavar="FILE", type=Path, help="the ground-truth file to convert")
+    convert.add_argument("-o", "--output", required=True, type=Path, metavar="CSV",
+                         help="output CSV (written atomically)")
+    convert.add_argument("--n-db", required=True, type=int, metavar="N", help="number of database (reference) images")
+    convert.add_argument("--n-query", required=True, type=int, metavar="M", help="number of query images")
     return parser
+
+
+def run_convert(args: argparse.Namespace) -> int:
+    gt = read_corridor_npy(args.source, n_db=args.n_db, n_query=args.n_query)
+    write_pairs_csv(gt, args.output)
+    print(f"{PROG} convert-gt: {len(gt)} pairs for {int(gt.has_true_match().sum())} of {gt.n_query} queries, "
+          f"written to {args.output}")
+    return 0
 
 
 def _convert(value: str, field: dataclasses.Field) -> Any:
@@ -239,6 +265,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "match":
             return run_match(args)
+        if args.command == "convert-gt":
+            return run_convert(args)
     except InputError as exc:
         print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
         return 1

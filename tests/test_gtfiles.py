@@ -76,3 +76,19 @@ def test_real_corridor_ground_truth(shared_dir):
     gt = read_corridor_npy(shared_dir / "data/corridor/ground_truth_new.npy", n_db=111, n_query=111)
     assert gt.n_query == 111 and gt.has_true_match().all()
     np.testing.assert_array_equal(gt.true_matches(1), [0, 1, 2, 3])
+
+
+def test_convert_gt_command(tmp_path, shared_dir):
+    from placebench.cli import main
+    from placebench.gtfiles import read_pairs_csv
+
+    out = tmp_path / "gt.csv"
+    source = shared_dir / "data/corridor/ground_truth_new.npy"
+    assert main(["convert-gt", "corridor", str(source), "--n-db", "111", "--n-query", "111", "-o", str(out)]) == 0
+    converted = read_pairs_csv(out, n_db=111, n_query=111)
+    original = read_corridor_npy(source, n_db=111, n_query=111)
+    np.testing.assert_array_equal(converted.query_pos, original.query_pos)
+    np.testing.assert_array_equal(converted.db_pos, original.db_pos)
+    bad = tmp_path / "bad.csv"
+    assert main(["convert-gt", "corridor", str(source), "--n-db", "111", "--n-query", "100", "-o", str(bad)]) == 1
+    assert not bad.exists()
