@@ -391,3 +391,41 @@ def run_tile(adapter_spec: str, *, db: str | Path, query: str | Path, plan: str 
     tile = compute_tile(make_adapter(adapter_spec), db_table.images, query_table.images, plan=tile_plan,
                         row=row, col=col, views=views)
     write_tile(tile, out)
+
+
+# -- command line (the tile jobs: a shell job starts faster than a Snakemake run: job) -------------------
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """``python -m placebench.tiles plan DB QUERY --size N --out PLAN`` writes a case's tile plan;
+    ``python -m placebench.tiles tile ADAPTER DB QUERY PLAN --row R --col C --out TILE`` one tile
+    (every view)."""
+    import argparse
+
+    from placebench.views import VIEWS
+
+    parser = argparse.ArgumentParser(prog="python -m placebench.tiles")
+    commands = parser.add_subparsers(dest="command", required=True)
+    plan = commands.add_parser("plan", help="write the tile plan of a case")
+    plan.add_argument("db")
+    plan.add_argument("query")
+    plan.add_argument("--size", type=int, required=True)
+    plan.add_argument("--out", required=True)
+    tile = commands.add_parser("tile", help="compute one tile of a case for every view")
+    tile.add_argument("adapter")
+    tile.add_argument("db")
+    tile.add_argument("query")
+    tile.add_argument("plan")
+    tile.add_argument("--row", type=int, required=True)
+    tile.add_argument("--col", type=int, required=True)
+    tile.add_argument("--out", required=True)
+    args = parser.parse_args(argv)
+    if args.command == "plan":
+        write_tile_plan(args.db, args.query, size=args.size, out=args.out)
+    else:
+        run_tile(args.adapter, db=args.db, query=args.query, plan=args.plan, row=args.row, col=args.col,
+                 views=VIEWS, out=args.out)
+
+
+if __name__ == "__main__":
+    main()

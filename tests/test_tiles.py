@@ -233,7 +233,7 @@ def test_a_failing_tile_fails_the_run_and_the_rerun_computes_only_what_is_missin
 
     assert failed.returncode != 0
     assert re.search(r"Error in rule tile:.*?output: " + re.escape(failing), failed.stderr, re.DOTALL)
-    assert "failure injected" in failed.stderr
+    assert "failure injected" in (root / "logs/tiles/mini/seasons/summer-winter/seqslam/r1-c2.log").read_text()
     ran = _tile_jobs(failed.stderr)
     assert len(ran) == 2 * 9  # seqslam and sad on the 30 x 30 season pair: 3 x 3 tiles each
     # sad's tiles were matched and removed (temporary files); seqslam's wait for the missing one

@@ -1,10 +1,15 @@
 # Tiles: the quadratic work of an adapter on a case, a block of database frames against a block
 # of query frames per job (placebench.tiles). The tile plan of a case is a checkpoint: how many
 # tiles there are is known only once the case's frame tables exist.
+import shlex
+import sys
 from functools import cache
 
 from placebench.registry import make_adapter
-from placebench.tiles import is_tiled, read_tile_plan, run_tile, tile_files, write_tile_plan
+from placebench.tiles import is_tiled, read_tile_plan, tile_files
+
+# Tile jobs are shell commands of this Python: they start faster than run: jobs.
+TILES_CLI = f"{shlex.quote(sys.executable)} -m placebench.tiles"
 
 TILE_SIZE = config.get("tiles", {}).get("size", 512)
 
@@ -58,8 +63,8 @@ checkpoint tile_plan:
         runtime=5,
     log:
         "logs/tiles/{benchmark}/{protocol}/{pair}/plan.log",
-    run:
-        write_tile_plan(input.db, input.query, size=params.size, out=output[0])
+    shell:
+        "{TILES_CLI} plan {input.db:q} {input.query:q} --size {params.size} --out {output:q} > {log:q} 2>&1"
 
 
 rule tile:
@@ -79,6 +84,6 @@ rule tile:
         "logs/tiles/{benchmark}/{protocol}/{pair}/{adapter}/r{row}-c{col}.log",
     benchmark:
         "logs/benchmarks/tiles/{benchmark}/{protocol}/{pair}/{adapter}/r{row}-c{col}.tsv"
-    run:
-        run_tile(params.spec, db=input.db, query=input.query, plan=input.plan, row=int(wildcards.row),
-                 col=int(wildcards.col), views=VIEWS, out=output[0])
+    shell:
+        "{TILES_CLI} tile {params.spec:q} {input.db:q} {input.query:q} {input.plan:q} --row {wildcards.row}"
+        " --col {wildcards.col} --out {output:q} > {log:q} 2>&1"
