@@ -55,6 +55,14 @@ def test_faithful_seqslam_meets_the_original_yardsticks(real_run):
     assert (seqslam["n_matched"] == 1778).all()
 
 
+def test_sequence_search_beats_single_images_across_seasons(real_run):
+    metrics = pd.read_csv(real_run / "results/tables/nordland-64x32/metrics.csv")
+    full = metrics[metrics["view"] == "full"].set_index("adapter")
+    # the first paper's central result: single images fail across summer and winter, sequences do not
+    assert full.loc["seqslam", "auc_pr"] > 3 * full.loc["sad", "auc_pr"]
+    assert full.loc["seq-hog", "recall_at_1"] > full.loc["sad", "recall_at_1"]
+
+
 def test_reports_of_every_real_benchmark(real_run):
     for name in ("nordland-64x32", "corridor", "gopro-clip"):
         report = (real_run / f"reports/{name}/report.md").read_text()
@@ -63,6 +71,7 @@ def test_reports_of_every_real_benchmark(real_run):
     assert "## Route map" in nordland and "## Experiment: Ablation (reduced)" in nordland
     corridor = pd.read_csv(real_run / "results/tables/corridor/metrics.csv")
     full = corridor[corridor["view"] == "full"].set_index("adapter")
-    assert full.loc["seqslam", "recall_at_1"] > full.loc["sad", "recall_at_1"] * 0.5
+    # 111 reference images, about 5 true ones per query: chance is about 0.05
+    assert (full["recall_at_1"] > 0.3).all(), full["recall_at_1"]
     gopro = pd.read_csv(real_run / "results/tables/gopro-clip/metrics.csv")
     assert set(gopro["pair"]) == {f"clip-o{k}" for k in ("1of6", "1of3", "1of2", "2of3", "5of6")}
