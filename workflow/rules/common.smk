@@ -1,5 +1,6 @@
 # Configuration, benchmark definitions and the helper functions the rules use.
 import re
+import sys
 from pathlib import Path
 
 from snakemake.utils import validate
@@ -23,11 +24,14 @@ for definition in config["benchmarks"]:
     bench = load_benchmark(definition)
     reason = dataset_available(bench, config["data"], generated={"embedded": EMBEDDED_DIR})
     if reason:
-        print(f"placebench: skipping benchmark {bench.name!r}: {reason}")
+        if workflow.is_main_process:
+            print(f"placebench: skipping benchmark {bench.name!r}: {reason}", file=sys.stderr)
         continue
     bench, absent = present_traversals(bench, config["data"][bench.dataset])
     for traversal in absent:
-        print(f"placebench: benchmark {bench.name!r}: optional traversal {traversal!r} is absent, skipped")
+        if workflow.is_main_process:
+            print(f"placebench: benchmark {bench.name!r}: optional traversal {traversal!r} is absent, skipped",
+                  file=sys.stderr)
     BENCHMARKS[bench.name] = bench
 
 
