@@ -129,8 +129,10 @@ def test_workflow_on_slurm_gives_the_local_tables_and_really_runs_on_slurm(slurm
                                 benchmark=SLURM_BENCHMARK)
     started = time.monotonic()
     slurm_run = run_snakemake(
-        cluster, "--profile", str(ROOT / "profiles" / "slurm"), "--slurm-init-seconds-before-status-checks", "2",
-        "all", prefix=("timeout", "-k", "10", str(SLURM_LIMIT_S)), timeout_s=SLURM_LIMIT_S,
+        cluster, "all", "--profile", str(ROOT / "profiles" / "slurm"),
+        "--slurm-init-seconds-before-status-checks", "2",
+        "--set-threads", "tile=1",  # the test node has 2 CPUs: one-CPU tile jobs run two at a time
+        prefix=("timeout", "-k", "10", str(SLURM_LIMIT_S)), timeout_s=SLURM_LIMIT_S,
     )
     slurm_s = time.monotonic() - started
     print(f"local run {local_s:.1f} s, SLURM run {slurm_s:.1f} s")
