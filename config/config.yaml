@@ -21,4 +21,4 @@ reports: reports
 # frames by `size` query frames, each its own job (the matches do not depend on the size). A case
 # of one tile is computed by its match job directly. See docs/slurm.md.
 tiles:
-  size: 512
+  size: 4096

@@ -11,7 +11,7 @@ from placebench.tiles import is_tiled, read_tile_plan, tile_files
 # Tile jobs are shell commands of this Python: they start faster than run: jobs.
 TILES_CLI = f"{shlex.quote(sys.executable)} -m placebench.tiles"
 
-TILE_SIZE = config.get("tiles", {}).get("size", 512)
+TILE_SIZE = config.get("tiles", {}).get("size", 4096)
 
 
 wildcard_constraints:

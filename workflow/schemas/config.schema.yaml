@@ -27,5 +27,5 @@ properties:
     type: object
     additionalProperties: false
     properties:
-      size: {type: integer, minimum: 1, default: 512}
+      size: {type: integer, minimum: 1, default: 4096}
     default: {}
