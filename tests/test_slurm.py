@@ -17,7 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-from tile_helpers import MINI_BENCHMARK, differing_tables, executed_outputs, make_mini_project, run_snakemake, table_files
+from tile_helpers import MINI_BENCHMARK, differing_tables, executed_outputs, make_mini_project, table_files
+from workflow_helpers import run_snakemake
 
 pytestmark = pytest.mark.slurm
 

@@ -10,9 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tile_helpers import (
-    REPO, differing_tables, executed_outputs, make_mini_project, run_snakemake, set_tile_size, table_files,
-)
+from tile_helpers import differing_tables, executed_outputs, make_mini_project, set_tile_size, table_files
+from workflow_helpers import REPO, run_snakemake
 
 from placebench.adapters import DistanceAdapter, Matcher, Matches
 from placebench.errors import InputError

@@ -2,29 +2,18 @@
 
 from __future__ import annotations
 
-import os
 import re
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import yaml
-
-REPO = Path(__file__).resolve().parents[1]
-SNAKEMAKE = Path(sys.executable).parent / "snakemake"
+from workflow_helpers import TINY_BENCHMARK
 
 MINI_BENCHMARK = {
+    **{key: value for key, value in TINY_BENCHMARK.items() if key != "loop_closure"},
     "name": "mini",
     "title": "Mini embedded route",
     "description": "The embedded dataset, 30 s per traversal.",
-    "dataset": "embedded",
-    "traversals": {
-        name: {"video": f"{name}.mp4", "gps": f"{name}.gps.csv", "gps_clock_card": "dataset.json"}
-        for name in ("summer", "winter", "dusk")
-    },
-    "frames": {"fps": 1, "width": 64, "height": 32},
-    "ground_truth": {"kind": "position", "radius_m": 15, "max_gap_s": 3},
     "protocols": {
         "seasons": {"kind": "season_pairs", "ranked": True, "pairs": [["summer", "winter"]]},
         "alternate": {"kind": "alternate_split", "traversal": "summer", "fps": 12, "step_s": 3, "offsets": ["1/2"]},
@@ -55,14 +44,6 @@ def set_tile_size(root: Path, size: int) -> None:
     config = yaml.safe_load(path.read_text())
     config["tiles"] = {"size": size}
     path.write_text(yaml.safe_dump(config))
-
-
-def run_snakemake(root: Path, *args: str, env: dict[str, str] | None = None, timeout_s: int = 900,
-                  prefix: tuple[str, ...] = ()) -> subprocess.CompletedProcess:
-    """``snakemake -s <repo>/Snakefile --directory root args...`` (``prefix`` goes before it, e.g. timeout)."""
-    environment = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
-    command = [*prefix, str(SNAKEMAKE), "-s", str(REPO / "Snakefile"), "--directory", str(root), *args]
-    return subprocess.run(command, capture_output=True, text=True, env=environment, timeout=timeout_s + 60)
 
 
 def table_files(root: Path) -> list[Path]:

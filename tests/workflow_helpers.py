@@ -47,9 +47,14 @@ def make_project(root: Path, *, benchmark: dict = TINY_BENCHMARK, duration_s: fl
     return root
 
 
+def run_snakemake(root: Path, *args: str, env: dict[str, str] | None = None, timeout_s: int = 900,
+                  prefix: tuple[str, ...] = ()) -> subprocess.CompletedProcess:
+    """``snakemake -s <repo>/Snakefile --directory root args...`` (``prefix`` goes before it, e.g. timeout)."""
+    environment = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
+    command = [*prefix, str(SNAKEMAKE), "-s", str(REPO / "Snakefile"), "--directory", str(root), *args]
+    return subprocess.run(command, capture_output=True, text=True, env=environment, timeout=timeout_s + 60)
+
+
 def snakemake(root: Path, *args: str) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    return subprocess.run(
-        [str(SNAKEMAKE), "-s", str(REPO / "Snakefile"), "--directory", str(root), "-j2", *args],
-        capture_output=True, text=True, env=env, timeout=900,
-    )
+    """The workflow in ``root`` on two cores."""
+    return run_snakemake(root, "-j2", *args)
