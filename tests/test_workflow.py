@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import os
 import shutil
+import signal
+import subprocess
+import time
 
 import pandas as pd
 import pytest
-from workflow_helpers import TINY_BENCHMARK, make_project, snakemake
+from workflow_helpers import TINY_BENCHMARK, make_project, snakemake, snakemake_command
 
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory) -> Path:
@@ -57,12 +61,18 @@ def test_two_clean_runs_give_identical_tables(tiny_run, tmp_path):
 
 def test_interrupted_run_finishes_identically(tiny_run, tmp_path):
     root = make_project(tmp_path / "run3")
-    shutil.copytree(tiny_run / "resources", root / "resources")
-    shutil.copytree(tiny_run / "results", root / "results")
-    shutil.copytree(tiny_run / "reports", root / "reports")
-    # an interrupted run: some outputs lost, others left
-    for path in list((root / "results/matches").rglob("*.parquet"))[::3] + [root / "results/tables/tiny/metrics.csv"]:
-        path.unlink()
+    shutil.copytree(tiny_run / "resources", root / "resources")  # the dataset as generated, to save time
+    with open(tmp_path / "interrupted.log", "w") as log:
+        run = subprocess.Popen(snakemake_command(root, "-j2", "all"), stdout=log, stderr=subprocess.STDOUT,
+                               start_new_session=True)
+        deadline = time.monotonic() + 600
+        while run.poll() is None and time.monotonic() < deadline:
+            if len(list((root / "results" / "matches").rglob("*.parquet"))) >= 14:
+                break
+            time.sleep(0.2)
+        os.killpg(run.pid, signal.SIGTERM)
+        run.wait(timeout=120)
+    assert not (root / "reports/tiny/report.md").exists(), "the run finished before it could be interrupted"
     result = snakemake(root, "all", "--rerun-incomplete")
     assert result.returncode == 0, result.stderr[-4000:]
     for path in (tiny_run / "results/tables/tiny").iterdir():

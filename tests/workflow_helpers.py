@@ -47,11 +47,16 @@ def make_project(root: Path, *, benchmark: dict = TINY_BENCHMARK, duration_s: fl
     return root
 
 
+def snakemake_command(root: Path, *args: str) -> list[str]:
+    """``snakemake -s <repo>/Snakefile --directory root args...``"""
+    return [str(SNAKEMAKE), "-s", str(REPO / "Snakefile"), "--directory", str(root), *args]
+
+
 def run_snakemake(root: Path, *args: str, env: dict[str, str] | None = None, timeout_s: int = 900,
                   prefix: tuple[str, ...] = ()) -> subprocess.CompletedProcess:
-    """``snakemake -s <repo>/Snakefile --directory root args...`` (``prefix`` goes before it, e.g. timeout)."""
+    """Run :func:`snakemake_command` (``prefix`` goes before it, e.g. timeout) and wait for it."""
     environment = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
-    command = [*prefix, str(SNAKEMAKE), "-s", str(REPO / "Snakefile"), "--directory", str(root), *args]
+    command = [*prefix, *snakemake_command(root, *args)]
     return subprocess.run(command, capture_output=True, text=True, env=environment, timeout=timeout_s + 60)
 
 
