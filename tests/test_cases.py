@@ -1,0 +1,57 @@
+"""Building evaluation cases: frame-synchronised folders must hold the same frames."""
+
+import numpy as np
+import pytest
+import yaml
+
+from placebench.benchmark import load_benchmark
+from placebench.errors import InputError
+from placebench.frametable import FrameTable, write_frame_table
+from placebench.groundtruth import read_ground_truth
+from placebench.pipeline import build_case
+
+
+def table(indices, source):
+    n = len(indices)
+    return FrameTable(
+        images=np.zeros((n, 32, 64), np.uint8),
+        frame_index=np.asarray(indices, np.int64),
+        timestamp_s=np.full(n, np.nan),
+        source_sha256=np.array(["0" * 64] * n, dtype=object),
+        recipe={"source": source},
+    )
+
+
+@pytest.fixture
+def synced(tmp_path):
+    definition = {
+        "name": "synced", "title": "Synced", "dataset": "d",
+        "traversals": {"summer": {"images": "summer"}, "winter": {"images": "winter"}},
+        "ground_truth": {"kind": "frame_sync", "tolerance_frames": 10},
+        "protocols": {"seasons": {"kind": "season_pairs", "pairs": "all"}},
+        "adapters": ["sad"],
+    }
+    path = tmp_path / "synced.yaml"
+    path.write_text(yaml.safe_dump(definition, sort_keys=False))
+    return load_benchmark(path)
+
+
+def build(bench, tmp_path, db, query):
+    write_frame_table(db, tmp_path / "db_in.parquet")
+    write_frame_table(query, tmp_path / "q_in.parquet")
+    outs = {k: tmp_path / "case" / f"{k}.parquet" for k in ("db", "query", "gt")}
+    build_case(bench, bench.cases()[0], db_frames=tmp_path / "db_in.parquet", query_frames=tmp_path / "q_in.parquet",
+               out_db=outs["db"], out_query=outs["query"], out_gt=outs["gt"])
+    return outs
+
+
+def test_frame_sync_case_within_one_position(synced, tmp_path):
+    outs = build(synced, tmp_path, table([10, 20, 30, 40], "summer"), table([10, 20, 30, 40], "winter"))
+    gt = read_ground_truth(outs["gt"])
+    assert [list(gt.true_matches(q)) for q in range(4)] == [[0, 1], [0, 1, 2], [1, 2, 3], [2, 3]]
+
+
+def test_season_lacking_frames_is_named_with_the_count(synced, tmp_path):
+    with pytest.raises(InputError, match=r"winter: lacks 2 frame indices that summer has \(first: 20, 40\)"):
+        build(synced, tmp_path, table([10, 20, 30, 40], "summer"), table([10, 30], "winter"))
+    assert not (tmp_path / "case").exists() or not any((tmp_path / "case").iterdir())
