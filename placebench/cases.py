@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from placebench.errors import InputError
-from placebench.frametable import FrameTable, read_frame_table, write_frame_table
-from placebench.groundtruth import GroundTruth, read_ground_truth, write_ground_truth
+from placebench.frametable import FrameTable, write_frame_table
+from placebench.groundtruth import GroundTruth, write_ground_truth
 
 
 @dataclass(frozen=True)
@@ -24,19 +24,10 @@ class CaseData:
     gt: GroundTruth
 
 
-def case_paths(case_dir: str | Path) -> dict[str, Path]:
-    case_dir = Path(case_dir)
-    return {"db": case_dir / "db.parquet", "query": case_dir / "query.parquet", "gt": case_dir / "gt.parquet"}
-
-
 def write_case(data: CaseData, *, db: str | Path, query: str | Path, gt: str | Path) -> None:
     write_frame_table(data.db, db)
     write_frame_table(data.query, query)
     write_ground_truth(data.gt, gt)
-
-
-def read_case(*, db: str | Path, query: str | Path, gt: str | Path) -> CaseData:
-    return CaseData(read_frame_table(db), read_frame_table(query), read_ground_truth(gt))
 
 
 def alternate_split_positions(n_frames: int, *, step: int, offset: int) -> tuple[np.ndarray, np.ndarray]:

@@ -18,7 +18,7 @@ from placebench import metrics
 from placebench.adapters import Matches
 from placebench.atomic import atomic_path
 from placebench.benchmark import Benchmark, Case, fps_of
-from placebench.cases import CaseData, alternate_split_positions, frames_of_fraction, read_case, write_case
+from placebench.cases import CaseData, alternate_split_positions, frames_of_fraction, write_case
 from placebench.errors import InputError
 from placebench.frametable import read_frame_table, write_frame_table
 from placebench.groundtruth import GroundTruth, by_frame_sync, by_position, from_pairs
