@@ -45,6 +45,16 @@ class Section:
     notes: list[str] = field(default_factory=list)
 
 
+def _adapter_summary(rows: pd.DataFrame) -> dict:
+    """One adapter's label, main metrics on the full images and recall@1 per crop shift, means over pairs."""
+    full = rows[rows["view"] == FULL]
+    summary = {"label": full["label"].iloc[0]}
+    summary.update({METRIC_LABELS[m]: full[m].mean() for m in MAIN_METRICS})
+    for shift, view_name in zip(CROP_SHIFTS, CROP_VIEWS):
+        summary[f"R@1 crop s{shift}"] = rows[rows["view"] == view_name]["recall_at_1"].mean()
+    return summary
+
+
 def leaderboard(metrics: pd.DataFrame, *, protocol: str, adapters: list[str]) -> tuple[pd.DataFrame, dict[str, list[str]]]:
     """Ranked table of adapters and the unranked ones with the views they lack.
 
@@ -68,12 +78,7 @@ def leaderboard(metrics: pd.DataFrame, *, protocol: str, adapters: list[str]) ->
         if missing:
             unranked[adapter] = missing
             continue
-        full = mine[mine["view"] == FULL]
-        entry = {"adapter": adapter, "label": full["label"].iloc[0]}
-        entry.update({METRIC_LABELS[m]: full[m].mean() for m in MAIN_METRICS})
-        for shift, view_name in zip(CROP_SHIFTS, CROP_VIEWS):
-            entry[f"R@1 crop s{shift}"] = mine[mine["view"] == view_name]["recall_at_1"].mean()
-        ranked.append(entry)
+        ranked.append({"adapter": adapter, **_adapter_summary(mine)})
     table = pd.DataFrame(ranked)
     if not table.empty:
         table = table.sort_values(["AUC-PR", "adapter"], ascending=[False, True], kind="stable").reset_index(drop=True)
@@ -105,14 +110,10 @@ def experiment_table(metrics: pd.DataFrame, *, protocol: str, adapters: list[str
     entries = []
     for adapter in adapters:
         mine = rows[rows["adapter"] == adapter]
-        full = mine[mine["view"] == FULL]
-        if full.empty:
+        if mine[mine["view"] == FULL].empty:
             continue
-        entry = {"adapter": full["label"].iloc[0]}
-        entry.update({METRIC_LABELS[m]: full[m].mean() for m in MAIN_METRICS})
-        for shift, view_name in zip(CROP_SHIFTS, CROP_VIEWS):
-            entry[f"R@1 crop s{shift}"] = mine[mine["view"] == view_name]["recall_at_1"].mean()
-        entries.append(entry)
+        summary = _adapter_summary(mine)
+        entries.append({"adapter": summary.pop("label"), **summary})
     return pd.DataFrame(entries)
 
 
