@@ -108,7 +108,12 @@ class DistanceAdapter(Matcher):
         """
 
     def match(self, db: np.ndarray, query: np.ndarray) -> Matches:
-        return nearest_matches(self.distance_matrix(db, query))
+        """The nearest database image of each query; the distance matrix is checked first
+        (:func:`placebench.validation.check_distance_matrix`)."""
+        from placebench.validation import check_distance_matrix
+
+        distances = check_distance_matrix(self.distance_matrix(db, query), n_db=len(db), n_query=len(query))
+        return nearest_matches(distances)
 
 
 def nearest_matches(distances: np.ndarray) -> Matches:

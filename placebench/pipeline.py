@@ -58,7 +58,7 @@ def extract_traversal(bench: Benchmark, traversal: str, rate: str, *, data_dir: 
     else:
         from placebench.images import read_image_folder
 
-        table = read_image_folder(Path(data_dir) / spec["images"], size=size)
+        table = read_image_folder(Path(data_dir) / spec["images"], size=size, order=spec.get("order", "number"))
     write_frame_table(table, out)
 
 
@@ -179,31 +179,46 @@ def _first_valid(positions: pd.DataFrame, *, source) -> tuple[float, float]:
 
 
 def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: dict[str, str | Path],
-                plan: str | Path | None = None, tiles: list[str | Path] | None = None) -> None:
+                plan: str | Path | None = None, tiles: list[str | Path] | None = None,
+                case: str | None = None) -> None:
     """Run one adapter on a case, once per view; ``views`` maps view name -> output path.
 
     With ``plan`` (the case's tile plan, for an adapter that :mod:`placebench.tiles` can tile) the
     matches come from the tiles: ``tiles`` lists every tile file in the plan's order; without
     them (a case of one tile) the tiles are computed here. Without ``plan`` the adapter's
-    ``match()`` runs on the whole case.
+    ``match()`` runs on the whole case. The adapter sees read-only images and every output is
+    checked; a failure raises :class:`~placebench.validation.AdapterError` naming the adapter,
+    ``case`` (e.g. ``embedded/seasons/summer-winter``) and the view, and writes nothing.
     """
     from placebench.tiles import match_case, read_case_plan, read_tile_plan
+    from placebench.validation import check_matches, guard, read_only
 
-    adapter = make_adapter(adapter_spec)
+    with guard(adapter_spec, case=case):
+        adapter = make_adapter(adapter_spec)
     names = list(views)
     if plan is not None and tiles:
         tile_plan = read_tile_plan(plan)
         if len(tiles) != len(tile_plan.tiles):
             raise InputError(plan, f"plans {len(tile_plan.tiles)} tiles, {len(tiles)} tile files given")
         found = match_case(adapter, None, None, plan=tile_plan, views=names,
-                           tiles=dict(zip(tile_plan.tiles, tiles)))
+                           tiles=dict(zip(tile_plan.tiles, tiles)), label=adapter_spec, case=case)
+        n_db, n_query = tile_plan.n_db, tile_plan.n_query
     else:
         db_table, query_table = read_frame_table(db), read_frame_table(query)
+        n_db, n_query = len(db_table), len(query_table)
         if plan is not None:
-            tile_plan = read_case_plan(plan, db=db, n_db=len(db_table), query=query, n_query=len(query_table))
-            found = match_case(adapter, db_table.images, query_table.images, plan=tile_plan, views=names)
+            tile_plan = read_case_plan(plan, db=db, n_db=n_db, query=query, n_query=n_query)
+            found = match_case(adapter, db_table.images, query_table.images, plan=tile_plan, views=names,
+                               label=adapter_spec, case=case)
         else:
-            found = {name: adapter.match(*apply_view(db_table.images, query_table.images, name)) for name in names}
+            db_images, query_images = read_only(db_table.images), read_only(query_table.images)
+            found = {}
+            for name in names:
+                with guard(adapter_spec, case=case, view=name):
+                    found[name] = adapter.match(*apply_view(db_images, query_images, name))
+    for name in names:
+        with guard(adapter_spec, case=case, view=name):
+            check_matches(found[name], n_db=n_db, n_query=n_query)
     for view_name, out in views.items():
         matches = found[view_name]
         frame = pd.DataFrame(
@@ -272,10 +287,14 @@ def loop_closure(bench: Benchmark, sequence: str, adapter_spec: str, *, frames: 
     """
     from placebench.loops import loop_closure_proposals, loop_ground_truth, self_similarity_figure
 
+    from placebench.validation import check_distance_matrix, guard, read_only
+
     adapter = make_adapter(adapter_spec)
     tables = [read_frame_table(path) for path in frames]
-    images = np.concatenate([t.images for t in tables])
-    distances = adapter.distance_matrix(images, images)
+    images = read_only(np.concatenate([t.images for t in tables]))
+    with guard(adapter_spec, case=f"{bench.name}/loops/{sequence}"):
+        distances = check_distance_matrix(adapter.distance_matrix(images, images), n_db=len(images),
+                                          n_query=len(images))
     exclusion = int(bench.loop_closure["exclusion_frames"])
     self_similarity_figure(distances, path=out_figure, title=f"{sequence}: {adapter.label} self-similarity")
     row = {"benchmark": bench.name, "sequence": sequence, "adapter": output_name(adapter_spec),

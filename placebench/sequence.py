@@ -71,8 +71,11 @@ class SequenceMatcher(Matcher):
         self.label = f"seq({inner.label})"
 
     def match(self, db: np.ndarray, query: np.ndarray) -> Matches:
+        from placebench.validation import check_distance_matrix
+
         check_sequence_params(self.params)
-        return run_sequence_search(self.inner.distance_matrix(db, query), self.params)
+        distances = check_distance_matrix(self.inner.distance_matrix(db, query), n_db=len(db), n_query=len(query))
+        return run_sequence_search(distances, self.params)
 
     def describe(self) -> dict[str, Any]:
         return {"inner": self.inner.name, "inner_params": self.inner.describe(), **dataclasses.asdict(self.params)}

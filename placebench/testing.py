@@ -17,6 +17,8 @@ import inspect
 import numpy as np
 
 from placebench.adapters import DistanceAdapter, Matcher, Matches
+from placebench.validation import ContractViolation, check_distance_matrix
+from placebench.validation import check_matches as check_matches_form
 
 SIZES = ((32, 64), (32, 48))
 
@@ -46,16 +48,26 @@ def check_class(cls: type[Matcher]) -> None:
 
 
 def check_matches(adapter: Matcher, db: np.ndarray, query: np.ndarray) -> Matches:
-    """Run ``adapter`` once and check its output's form; return the matches."""
+    """Run ``adapter`` once and check its output's form; return the matches.
+
+    The form is checked before anything else: a distance adapter's matrix (shape, floating
+    dtype, finite entries), then the matches (type, length, int64 indices in range, a finite
+    score for every matched query), then that the input images were left unchanged.
+    """
     db_copy, query_copy = db.copy(), query.copy()
+    if isinstance(adapter, DistanceAdapter):
+        try:
+            distances = check_distance_matrix(adapter.distance_matrix(db, query), n_db=len(db), n_query=len(query))
+        except ContractViolation as exc:
+            raise AssertionError(str(exc)) from None
+        assert distances.dtype == np.float32, f"distance matrix must be float32, got {distances.dtype}"
+        assert np.array_equal(db, db_copy) and np.array_equal(query, query_copy), "adapter modified its input images"
     found = adapter.match(db, query)
     assert np.array_equal(db, db_copy) and np.array_equal(query, query_copy), "adapter modified its input images"
-    assert isinstance(found, Matches), f"match() must return Matches, got {type(found).__name__}"
-    assert len(found) == len(query), f"{len(found)} matches for {len(query)} queries"
-    index = found.matched_db_index
-    assert index.dtype == np.int64, f"matched_db_index must be int64, got {index.dtype}"
-    assert np.all((index >= -1) & (index < len(db))), "matched_db_index outside -1 .. n_db - 1"
-    assert not np.any(np.isnan(found.score[index >= 0])), "a matched query has a NaN score"
+    try:
+        check_matches_form(found, n_db=len(db), n_query=len(query))
+    except ContractViolation as exc:
+        raise AssertionError(str(exc)) from None
     return found
 
 
@@ -63,7 +75,8 @@ def check_adapter(cls: type[Matcher], *, n_db: int = 40, n_query: int = 33, min_
     """The whole contract for the default variant of ``cls``.
 
     Checks the class, then on smooth random routes of 64x32 and 48x32 images with n_db != n_query:
-    form of the output, no mutation of inputs, determinism, and that a query traversal made of a
+    form of the output first (dtype, shape, finiteness, index range), no mutation of inputs,
+    determinism, and that a query traversal made of a
     stretch of the database's own images with slight noise is matched to the right places: at least
     half of the queries matched, and at least ``min_accuracy`` of the matches right.
     """
@@ -83,8 +96,3 @@ def check_adapter(cls: type[Matcher], *, n_db: int = 40, n_query: int = 33, min_
         assert matched.mean() >= 0.5, f"only {matched.mean():.2f} of the queries matched at {width}x{height}"
         accuracy = float(np.mean(first.matched_db_index[matched] == picks[matched]))
         assert accuracy >= min_accuracy, f"only {accuracy:.2f} of the matches right at {width}x{height}"
-        if isinstance(adapter, DistanceAdapter):
-            distances = adapter.distance_matrix(db, query)
-            assert distances.shape == (n_db, n_query), f"distance matrix has shape {distances.shape}"
-            assert distances.dtype == np.float32, f"distance matrix must be float32, got {distances.dtype}"
-            assert np.all(np.isfinite(distances)), "distance matrix has non-finite entries"

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +35,7 @@ from placebench.adapters import DistanceAdapter, Matches, Matcher, nearest_match
 from placebench.atomic import atomic_path, write_json
 from placebench.errors import InputError
 from placebench.seqslam.search import SequenceParams
+from placebench.validation import AdapterError, check_distance_matrix, guard, read_only
 from placebench.views import apply_view
 
 #: A tile whose output path equals this variable's value fails (to test failure handling).
@@ -128,7 +130,7 @@ class NearestTiling:
     adapter: DistanceAdapter
 
     def distances(self, db: np.ndarray, query: np.ndarray, *, n_db: int) -> np.ndarray:
-        return np.asarray(self.adapter.distance_matrix(db, query), dtype=np.float32)
+        return self.adapter.distance_matrix(db, query)
 
 
 @dataclass(frozen=True)
@@ -147,7 +149,7 @@ class SequenceTiling:
         from placebench.sequence import SequenceMatcher
 
         if isinstance(self.adapter, SequenceMatcher):
-            return np.asarray(self.adapter.inner.distance_matrix(db, query), dtype=np.float32)
+            return self.adapter.inner.distance_matrix(db, query)
         from placebench.seqslam import difference_matrix
 
         prepare = self.adapter.preprocess
@@ -185,8 +187,13 @@ def is_tiled(adapter: Matcher) -> bool:
 
 
 def compute_tile(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, plan: TilePlan, row: int, col: int,
-                 views: Sequence[str]) -> np.ndarray:
+                 views: Sequence[str], label: str | None = None, case: str | None = None) -> np.ndarray:
     """One tile: row block ``row`` of ``db`` against column block ``col`` of ``query``, every view.
+
+    The adapter sees read-only images, and every distance block it returns is checked
+    (:func:`~placebench.validation.check_distance_matrix`); a failure is an
+    :class:`~placebench.validation.AdapterError` naming ``label`` (default: the adapter's name),
+    ``case`` and the view.
 
     Parameters
     ----------
@@ -204,9 +211,12 @@ def compute_tile(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, plan: T
         raise ValueError(f"the plan is for {plan.n_db} x {plan.n_query} frames, got {len(db)} x {len(query)}")
     (a, b), (c, d) = plan.rows[row], plan.columns[col]
     out = np.empty((len(views), b - a, d - c), np.float32)
+    db_block, query_block = read_only(db[a:b]), read_only(query[c:d])
     for k, name in enumerate(views):
-        db_view, query_view = apply_view(db[a:b], query[c:d], name)
-        out[k] = tiling.distances(db_view, query_view, n_db=plan.n_db)
+        with guard(label or adapter.name, case=case, view=name):
+            db_view, query_view = apply_view(db_block, query_block, name)
+            distances = tiling.distances(db_view, query_view, n_db=plan.n_db)
+            out[k] = check_distance_matrix(distances, n_db=b - a, n_query=d - c)
     return out
 
 
@@ -359,7 +369,8 @@ def _enhanced_minimum(grid: TileGrid, *, view: int, R: int) -> float:
 
 
 def match_case(adapter: Matcher, db: np.ndarray | None, query: np.ndarray | None, *, plan: TilePlan,
-               views: Sequence[str], tiles: Mapping[tuple[int, int], str | Path] | None = None) -> dict[str, Matches]:
+               views: Sequence[str], tiles: Mapping[tuple[int, int], str | Path] | None = None,
+               label: str | None = None, case: str | None = None) -> dict[str, Matches]:
     """Matches of a tiled adapter for every view, from tile files or from tiles computed here.
 
     Parameters
@@ -367,13 +378,16 @@ def match_case(adapter: Matcher, db: np.ndarray | None, query: np.ndarray | None
     db, query : ndarray of uint8, shapes (n_db, H, W) and (n_query, H, W); only read when
         ``tiles`` is None (every tile is then computed in memory).
     tiles : (row block, column block) -> tile file, for every tile of ``plan``.
+    label, case : name the adapter and the case in an :class:`~placebench.validation.AdapterError`.
 
     Returns
     -------
     view name -> Matches with ``plan.n_query`` entries.
     """
     if tiles is None:
-        arrays = {(r, c): compute_tile(adapter, db, query, plan=plan, row=r, col=c, views=views) for r, c in plan.tiles}
+        arrays = {(r, c): compute_tile(adapter, db, query, plan=plan, row=r, col=c, views=views, label=label,
+                                        case=case)
+                  for r, c in plan.tiles}
         grid = TileGrid(plan, arrays)
     else:
         grid = TileGrid.from_files(plan, tiles, views=len(views))
@@ -381,7 +395,7 @@ def match_case(adapter: Matcher, db: np.ndarray | None, query: np.ndarray | None
 
 
 def run_tile(adapter_spec: str, *, db: str | Path, query: str | Path, plan: str | Path, row: int, col: int,
-             views: Sequence[str], out: str | Path) -> None:
+             views: Sequence[str], out: str | Path, case: str | None = None) -> None:
     """Compute one tile of a case for every view and write it (the tile job)."""
     from placebench.frametable import read_frame_table
     from placebench.registry import make_adapter
@@ -389,14 +403,14 @@ def run_tile(adapter_spec: str, *, db: str | Path, query: str | Path, plan: str 
     db_table, query_table = read_frame_table(db), read_frame_table(query)
     tile_plan = read_case_plan(plan, db=db, n_db=len(db_table), query=query, n_query=len(query_table))
     tile = compute_tile(make_adapter(adapter_spec), db_table.images, query_table.images, plan=tile_plan,
-                        row=row, col=col, views=views)
+                        row=row, col=col, views=views, label=adapter_spec, case=case)
     write_tile(tile, out)
 
 
 # -- command line (the tile jobs: a shell job starts faster than a Snakemake run: job) -------------------
 
 
-def main(argv: Sequence[str] | None = None) -> None:
+def main(argv: Sequence[str] | None = None) -> int:
     """``python -m placebench.tiles plan DB QUERY --size N --out PLAN`` writes a case's tile plan;
     ``python -m placebench.tiles tile ADAPTER DB QUERY PLAN --row R --col C --out TILE`` one tile
     (every view)."""
@@ -419,13 +433,19 @@ def main(argv: Sequence[str] | None = None) -> None:
     tile.add_argument("--row", type=int, required=True)
     tile.add_argument("--col", type=int, required=True)
     tile.add_argument("--out", required=True)
+    tile.add_argument("--case", help="the case's name, for error messages")
     args = parser.parse_args(argv)
-    if args.command == "plan":
-        write_tile_plan(args.db, args.query, size=args.size, out=args.out)
-    else:
-        run_tile(args.adapter, db=args.db, query=args.query, plan=args.plan, row=args.row, col=args.col,
-                 views=VIEWS, out=args.out)
+    try:
+        if args.command == "plan":
+            write_tile_plan(args.db, args.query, size=args.size, out=args.out)
+        else:
+            run_tile(args.adapter, db=args.db, query=args.query, plan=args.plan, row=args.row, col=args.col,
+                     views=VIEWS, out=args.out, case=args.case)
+    except (InputError, AdapterError) as exc:
+        print(f"placebench tiles {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -75,6 +75,17 @@ def assert_same_matches(fast, expected_index, expected_ratio):
     assert np.array_equal(fast.score, expected_ratio, equal_nan=True)
 
 
+def assert_search_matches_reference(dd, params, corrected):
+    """The fast search equals the reference, except that it refuses an exclusion window as wide
+    as the database (where the reference leaves most queries unmatched, silently)."""
+    if params["Rwindow"] >= dd.shape[0]:
+        with pytest.raises(ValueError, match=r"Rwindow = \d+ excludes"):
+            sequence_search(dd, **params, velocity_corrected=corrected)
+        return
+    expected = reference.sequence_search(dd, **params, velocity_corrected=corrected)
+    assert_same_matches(sequence_search(dd, **params, velocity_corrected=corrected), *expected)
+
+
 @pytest.mark.parametrize("n, m, height, width, seed", SIZES)
 def test_stages_match_reference(kernel, threads, n, m, height, width, seed):
     rng = np.random.default_rng(seed)
@@ -93,8 +104,7 @@ def test_stages_match_reference(kernel, threads, n, m, height, width, seed):
     dd = enhance_contrast(d)
     for params in SEARCH_PARAMS:
         for corrected in (False, True):
-            expected = reference.sequence_search(dd, **params, velocity_corrected=corrected)
-            assert_same_matches(sequence_search(dd, **params, velocity_corrected=corrected), *expected)
+            assert_search_matches_reference(dd, params, corrected)
 
 
 @pytest.mark.parametrize("n, m, seed", [(41, 57, 7), (64, 16, 8), (30, 100, 9)])
@@ -102,8 +112,7 @@ def test_search_with_ties_and_nan_matches_reference(kernel, n, m, seed):
     dd = random_scores(n, m, np.random.default_rng(seed))
     for params in SEARCH_PARAMS:
         for corrected in (False, True):
-            expected = reference.sequence_search(dd, **params, velocity_corrected=corrected)
-            assert_same_matches(sequence_search(dd, **params, velocity_corrected=corrected), *expected)
+            assert_search_matches_reference(dd, params, corrected)
 
 
 def test_odd_ds_is_rounded_up_with_a_warning():

@@ -14,6 +14,7 @@ rule adapter:
         expand("results/matches/{{benchmark}}/{{protocol}}/{{pair}}/{{adapter}}/{view}.parquet", view=VIEWS),
     params:
         spec=adapter_spec,
+        case=case_name,
     threads: 2
     resources:
         mem_mb=4000,
@@ -24,4 +25,4 @@ rule adapter:
         "logs/benchmarks/matches/{benchmark}/{protocol}/{pair}/{adapter}.tsv"
     run:
         run_adapter(params.spec, db=input.db, query=input.query, views=dict(zip(VIEWS, output)),
-                    plan=input.get("plan"), tiles=input.get("tiles"))
+                    plan=input.get("plan"), tiles=input.get("tiles"), case=params.case)

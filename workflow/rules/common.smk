@@ -108,6 +108,10 @@ def adapter_spec(wildcards):
     return dict(zip(bench.adapter_outputs, bench.adapters))[wildcards.adapter]
 
 
+def case_name(wildcards):
+    return f"{wildcards.benchmark}/{wildcards.protocol}/{wildcards.pair}"
+
+
 def benchmark_parts(wildcards, kind):
     bench = BENCHMARKS[wildcards.benchmark]
     return [f"results/metrics/{bench.name}/{case.protocol}/{case.pair}.{kind}.parquet" for case in bench.cases()]

@@ -86,4 +86,5 @@ rule tile:
         "logs/benchmarks/tiles/{benchmark}/{protocol}/{pair}/{adapter}/r{row}-c{col}.tsv"
     shell:
         "{TILES_CLI} tile {params.spec:q} {input.db:q} {input.query:q} {input.plan:q} --row {wildcards.row}"
-        " --col {wildcards.col} --out {output:q} > {log:q} 2>&1"
+        " --col {wildcards.col} --out {output:q} --case {wildcards.benchmark}/{wildcards.protocol}/{wildcards.pair}"
+        " > {log:q} 2>&1"
