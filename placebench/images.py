@@ -1,6 +1,9 @@
 """Reading a folder of images as a frame table, the way OpenSeqSLAM reads its datasets.
 
-Files ending in ``.png``, ``.jpg`` or ``.jpeg`` (any case) are read in file-name order. Colour
+Files ending in ``.png``, ``.jpg`` or ``.jpeg`` (any case) are read in the order of the frame
+number in their names (the last run of digits: ``frame2`` before ``frame10``); a name without a
+number, or two files with one number, is refused unless file-name order is asked for
+explicitly (``order="name"``). Colour
 images become grey with Matlab's ``rgb2gray`` weights (so R = G = B stays unchanged); images of
 another size than 64x32 are resized to 64x32 with FFmpeg's default scaler (bicubic), as the
 frames rule does, in one FFmpeg run per folder. An optional crop ``(x1, y1, x2, y2)`` -
@@ -28,21 +31,56 @@ SIZE = (64, 32)
 _NUMBER = re.compile(r"(\d+)(?!.*\d)")
 
 
-def image_files(folder: str | Path) -> list[Path]:
-    """The PNG and JPEG files of ``folder`` in file-name order; InputError if there are none."""
+ORDERS = ("number", "name")
+
+
+def image_files(folder: str | Path, *, order: str = "number") -> list[Path]:
+    """The PNG and JPEG files of ``folder`` in frame-number order (``order="number"``) or in
+    file-name order (``order="name"``).
+
+    Raises InputError naming the folder when it holds no images, or when ``order="number"`` and a
+    name has no number or two names have the same number; naming the entry when an image name
+    is a directory or a broken symbolic link.
+    """
+    if order not in ORDERS:
+        raise ValueError(f"order must be one of {', '.join(ORDERS)}, got {order!r}")
     folder = Path(folder)
     if not folder.is_dir():
         raise InputError(folder, "is not a folder of images")
-    # Paths of one folder compare by file name.
-    files = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and not p.name.startswith("."))
-    if not files:
+    entries = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and not p.name.startswith("."))
+    for entry in entries:
+        if entry.is_dir():
+            raise InputError(entry, "is a directory, not an image")
+        if not entry.exists():
+            raise InputError(entry, "is a broken symbolic link")
+        if not entry.is_file():
+            raise InputError(entry, "is not a regular file")
+    if not entries:
         raise InputError(folder, f"contains no images ({', '.join(IMAGE_SUFFIXES)})")
-    return files
+    if order == "name" or len(entries) == 1:
+        return entries
+    numbered: dict[int, Path] = {}
+    for entry in entries:
+        found = _NUMBER.search(entry.stem)
+        if found is None:
+            raise InputError(folder, f"image {entry.name!r} has no frame number in its name; number every image "
+                                     "(frame order is the number's order) or read in file-name order explicitly")
+        number = int(found.group(1))
+        if number in numbered:
+            raise InputError(folder, f"images {numbered[number].name!r} and {entry.name!r} have the same frame "
+                                     f"number {number}; number every image once or read in file-name order explicitly")
+        numbered[number] = entry
+    return [numbered[n] for n in sorted(numbered)]
 
 
 def decode_grey(data: bytes, path: str | Path) -> np.ndarray:
     """Decode PNG or JPEG bytes to a grey uint8 image (H, W); InputError naming ``path`` if unreadable."""
-    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    if not data:
+        raise InputError(path, "is an empty file (0 bytes), not an image")
+    try:
+        image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    except cv2.error as exc:
+        raise InputError(path, f"is not a readable PNG or JPEG image ({str(exc).strip().splitlines()[-1]})") from exc
     if image is None:
         raise InputError(path, "is not a readable PNG or JPEG image")
     if image.dtype != np.uint8:
@@ -97,7 +135,8 @@ def resize(images: np.ndarray, *, size: tuple[int, int] = SIZE) -> np.ndarray:
 
 
 def read_image_folder(
-    folder: str | Path, *, crop: tuple[int, int, int, int] | None = None, size: tuple[int, int] = SIZE
+    folder: str | Path, *, crop: tuple[int, int, int, int] | None = None, size: tuple[int, int] = SIZE,
+    order: str = "number",
 ) -> FrameTable:
     """Read every PNG/JPEG image of ``folder`` as grey frames of ``size`` (width, height).
 
@@ -106,6 +145,7 @@ def read_image_folder(
     folder : the folder; its images must all have one size.
     crop : optional ``(x1, y1, x2, y2)``, 1-based and inclusive, applied after the resize.
     size : (width, height) to resize to when the images have another size.
+    order : ``"number"`` (frame-number order, see :func:`image_files`) or ``"name"`` (file-name order).
 
     Returns
     -------
@@ -116,10 +156,13 @@ def read_image_folder(
     first image's, and naming the folder when it has no images or the crop is outside the image.
     """
     folder = Path(folder)
-    files = image_files(folder)
+    files = image_files(folder, order=order)
     frames, digests = [], []
     for path in files:
-        data = path.read_bytes()
+        try:
+            data = path.read_bytes()
+        except OSError as exc:
+            raise InputError(path, f"cannot be read ({exc.strerror or exc})") from exc
         image = decode_grey(data, path)
         if frames and image.shape != frames[0].shape:
             h0, w0 = frames[0].shape
@@ -146,6 +189,7 @@ def read_image_folder(
         "resize": None if original == tuple(size) else {"to": list(size), "tool": "ffmpeg", "scaler": "default (bicubic)"},
         "crop": None if crop is None else [int(v) for v in crop],
         "crop_convention": "x1,y1,x2,y2 1-based inclusive",
+        "order": order,
     }
     return FrameTable(
         images=images,

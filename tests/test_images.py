@@ -97,19 +97,19 @@ def test_crop_outside_the_image_names_the_folder(tmp_path, crop):
 
 
 def test_mixed_sizes_name_the_odd_file(tmp_path):
-    write_png(tmp_path / "a.png", np.zeros((32, 64), np.uint8))
-    write_png(tmp_path / "b.png", np.zeros((40, 64), np.uint8))
+    write_png(tmp_path / "a1.png", np.zeros((32, 64), np.uint8))
+    write_png(tmp_path / "b2.png", np.zeros((40, 64), np.uint8))
     with pytest.raises(InputError, match="one size") as info:
         read_image_folder(tmp_path)
-    assert info.value.path == str(tmp_path / "b.png")
+    assert info.value.path == str(tmp_path / "b2.png")
 
 
 def test_unreadable_image_is_named(tmp_path):
-    write_png(tmp_path / "a.png", np.zeros((32, 64), np.uint8))
-    (tmp_path / "b.png").write_bytes(b"\x89PNG but truncated")
+    write_png(tmp_path / "a1.png", np.zeros((32, 64), np.uint8))
+    (tmp_path / "b2.png").write_bytes(b"\x89PNG but truncated")
     with pytest.raises(InputError, match="not a readable") as info:
         read_image_folder(tmp_path)
-    assert info.value.path == str(tmp_path / "b.png")
+    assert info.value.path == str(tmp_path / "b2.png")
 
 
 def test_empty_or_missing_folder_is_an_error(tmp_path):

@@ -24,6 +24,11 @@ properties:
       properties:
         video: {type: string, description: video file, relative to the dataset folder}
         images: {type: string, description: image folder, relative to the dataset folder}
+        order:
+          enum: [number, name]
+          description: >
+            images: frame order by the number in each file name (default; a name without a number
+            or a number used twice is refused) or, explicitly, by file name
         gps: {type: string, description: GPS log (NRK format), relative to the dataset folder}
         gps_clock_at_video_start_s:
           type: number

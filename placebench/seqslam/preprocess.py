@@ -89,6 +89,9 @@ def patch_normalise(images: np.ndarray, *, patch_size: int = 8, flat_to_127: boo
     if patch_size < 1:
         raise ValueError(f"patch_size must be positive, got {patch_size}")
     count, height, width = images.shape
+    if height < patch_size or width < patch_size:
+        raise ValueError(f"{width}x{height} images are smaller than one {patch_size}x{patch_size} patch: patch "
+                         "normalisation would leave every pixel unchanged; use larger images or a smaller patch size")
     src = np.ascontiguousarray(images).reshape(count, height * width)
     out = np.empty_like(src)
     path, module = kernels.path_number(), kernels.native()

@@ -57,8 +57,29 @@ def check_sequence_params(params: SequenceParams) -> None:
     ds += ds % 2
     if isinstance(params.R, bool) or not isinstance(params.R, (int, np.integer)) or params.R < 0 or params.R % 2:
         raise ValueError(f"the contrast window R must be an even integer >= 0, got {params.R!r}")
+    if params.R == 0 and params.contrast_enhancement:
+        raise ValueError("the contrast window R = 0 normalises every value over itself alone (standard deviation 0): "
+                         "every value becomes NaN and nothing matches; use R >= 2, or turn contrast enhancement off")
     uniqueness_half_window(params.Rwindow)
+    _check_trajectory_count(ds=ds, vmin=params.vmin, vmax=params.vmax)
     velocity_offsets(ds=ds, vmin=params.vmin, vmax=params.vmax)
+
+
+#: The most memory the trajectory table (its velocities and row offsets) may take.
+MAX_TRAJECTORY_BYTES = 1 << 30
+
+
+def _check_trajectory_count(*, ds: int, vmin: float, vmax: float) -> None:
+    """Refuse, before allocating anything, a velocity range whose trajectory table would not fit."""
+    if not (math.isfinite(vmin) and math.isfinite(vmax)) or vmin < 0:
+        raise ValueError(f"velocities must be finite and vmin >= 0, got vmin={vmin}, vmax={vmax}")
+    count = math.floor(vmax * ds - vmin * ds + 1e-10) + 1
+    needed = count * (8 + 4 * (ds + 1))
+    if needed > MAX_TRAJECTORY_BYTES:
+        raise ValueError(
+            f"vmin = {vmin:g} .. vmax = {vmax:g} with ds = {ds} gives {count:,} trajectories per query, whose table "
+            f"alone needs {needed / 2**30:,.1f} GiB (at most {MAX_TRAJECTORY_BYTES / 2**30:g} GiB); "
+            "narrow the velocity range or shorten ds")
 
 
 def effective_ds(ds: int) -> int:
@@ -145,6 +166,11 @@ def search_block(
     n = dd.shape[0]
     if hi <= lo or n == 0:
         return matched, ratio
+    if Rwindow >= n:
+        raise ValueError(
+            f"Rwindow = {Rwindow} excludes a window of {Rwindow + 1} frames around the best match from a database of "
+            f"{n}: most queries would have no alternative for the uniqueness ratio and silently match nothing; "
+            f"use Rwindow < {n}")
     if lo - half < first_column or hi - 1 + half >= first_column + dd.shape[1]:
         raise ValueError(
             f"dd holds columns {first_column}..{first_column + dd.shape[1] - 1}; queries {lo}..{hi - 1} "
