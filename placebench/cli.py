@@ -21,9 +21,10 @@ from placebench.adapters import Matcher, Matches
 from placebench.atomic import write_text
 from placebench.errors import InputError
 from placebench.gtfiles import read_corridor_npy, write_pairs_csv
-from placebench.images import read_image_folder
+from placebench.images import ORDERS, read_image_folder
 from placebench.registry import UnknownAdapterError, make_adapter
 from placebench.sequence import SequenceMatcher
+from placebench.validation import AdapterError, check_matches, guard, read_only
 
 PROG = "placebench"
 
@@ -102,6 +103,9 @@ def build_parser() -> argparse.ArgumentParser:
     crop_help = "crop x1,y1,x2,y2 of the {} images after the resize to 64x32: 1-based, inclusive (OpenSeqSLAM's convention)"
     match.add_argument("--db-crop", type=parse_crop, metavar="x1,y1,x2,y2", help=crop_help.format("database"))
     match.add_argument("--query-crop", type=parse_crop, metavar="x1,y1,x2,y2", help=crop_help.format("query"))
+    match.add_argument("--order", choices=ORDERS, default="number",
+                       help="frame order of each folder: by the number in each file name (default; a name without "
+                            "a number, or a number used twice, is an error) or by file name")
     match.add_argument("--patch-size", dest="patch_size", type=int, metavar="N", help=PARAMETER_OPTIONS["patch_size"][1])
     match.add_argument("--R", "--contrast-window", dest="R", type=int, metavar="N", help=PARAMETER_OPTIONS["R"][1])
     match.add_argument("--ds", type=int, metavar="N", help=PARAMETER_OPTIONS["ds"][1])
@@ -236,8 +240,8 @@ def run_match(args: argparse.Namespace) -> int:
     overrides = {dest: getattr(args, dest) for dest in PARAMETER_OPTIONS if getattr(args, dest) is not None}
     adapter = configure(adapter, overrides, dict(args.assignments))
     validate(adapter)
-    db = read_image_folder(args.db_dir, crop=args.db_crop)
-    query = read_image_folder(args.query_dir, crop=args.query_crop)
+    db = read_image_folder(args.db_dir, crop=args.db_crop, order=args.order)
+    query = read_image_folder(args.query_dir, crop=args.query_crop, order=args.order)
     if db.images.shape[1:] != query.images.shape[1:]:
         h, w = query.images.shape[1:]
         raise InputError(
@@ -248,9 +252,10 @@ def run_match(args: argparse.Namespace) -> int:
     for table, folder in ((db, args.db_dir), (query, args.query_dir)):
         if len(table) < needed:
             raise InputError(folder, f"has {len(table)} images; {adapter.name} needs at least ds + 1 = {needed}")
-    with warnings.catch_warnings(record=True) as caught:
+    with warnings.catch_warnings(record=True) as caught, guard(args.algorithm):
         warnings.simplefilter("always")
-        matches = adapter.match(db.images, query.images)
+        matches = adapter.match(read_only(db.images), read_only(query.images))
+        check_matches(matches, n_db=len(db), n_query=len(query))
     for warning in caught:
         print(f"{PROG} match: warning: {warning.message}", file=sys.stderr)
     write_text(matches_csv(matches), args.output)
@@ -259,15 +264,33 @@ def run_match(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Options whose value may start with "-" (a crop's x1 can be negative, and is then refused with a
+#: message saying why, not taken for another option).
+VALUE_OPTIONS = ("--db-crop", "--query-crop")
+
+
+def join_option_values(argv: list[str]) -> list[str]:
+    """``["--db-crop", "-5,1,64,32"]`` -> ``["--db-crop=-5,1,64,32"]`` for :data:`VALUE_OPTIONS`."""
+    joined: list[str] = []
+    words = iter(argv)
+    for word in words:
+        if word in VALUE_OPTIONS:
+            value = next(words, None)
+            joined.append(word if value is None else f"{word}={value}")
+        else:
+            joined.append(word)
+    return joined
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(join_option_values(sys.argv[1:] if argv is None else list(argv)))
     try:
         if args.command == "match":
             return run_match(args)
         if args.command == "convert-gt":
             return run_convert(args)
-    except InputError as exc:
+    except (InputError, AdapterError) as exc:
         print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
         return 1
     except CommandError as exc:

@@ -13,6 +13,8 @@ import importlib
 import inspect
 import pkgutil
 import re
+import warnings
+from dataclasses import dataclass
 from functools import cache
 from importlib.metadata import entry_points
 
@@ -37,34 +39,90 @@ def _adapter_classes_in(module) -> list[type[Matcher]]:
     ]
 
 
+#: A variant name becomes a file and folder name: one safe path component.
+SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+@dataclass(frozen=True)
+class Registry:
+    """What was found: adapter classes by name, variants by name, and what failed to load."""
+
+    classes: dict[str, type[Matcher]]
+    variants: dict[str, tuple[type[Matcher], dict]]
+    failures: dict[str, str]
+
+
+def _module_classes(module_name: str, failures: dict[str, str]) -> list[type[Matcher]]:
+    try:
+        module = importlib.import_module(module_name)
+    except Exception as exc:  # a broken adapter module must not take the others down
+        failures[module_name] = f"failed to import: {type(exc).__name__}: {exc}"
+        return []
+    return _adapter_classes_in(module)
+
+
+def _entry_point_class(ep, failures: dict[str, str]) -> type[Matcher] | None:
+    where = f"entry point {ep.name!r} ({ep.value})"
+    try:
+        cls = ep.load()
+    except Exception as exc:
+        failures[where] = f"failed to load: {type(exc).__name__}: {exc}"
+        return None
+    if not (inspect.isclass(cls) and issubclass(cls, Matcher)):
+        failures[where] = "is not a placebench Matcher class"
+        return None
+    return cls
+
+
+def _collect(package: str = "algorithms") -> Registry:
+    failures: dict[str, str] = {}
+    classes: dict[str, type[Matcher]] = {}
+    root = importlib.import_module(package)
+    for info in sorted(pkgutil.iter_modules(root.__path__), key=lambda i: i.name):
+        for cls in _module_classes(f"{package}.{info.name}", failures):
+            classes[cls.name] = cls
+    for ep in sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
+        cls = _entry_point_class(ep, failures)
+        if cls is not None:
+            classes.setdefault(cls.name, cls)
+    table: dict[str, tuple[type[Matcher], dict]] = {}
+    for cls in classes.values():
+        where = f"{cls.__module__}.{cls.__qualname__}"
+        for variant, overrides in cls.variants.items():
+            if not (isinstance(variant, str) and SAFE_NAME.match(variant)):
+                failures[f"{where} variant {variant!r}"] = (
+                    "is not a safe output name (letters, digits, '_', '.' and '-', starting with a letter or "
+                    "digit): it becomes a file name, so the variant is left out")
+            elif variant in table:
+                first = table[variant][0]
+                failures[f"{where} variant {variant!r}"] = (
+                    f"is already defined by {first.__module__}.{first.__qualname__}; the first definition is kept")
+            else:
+                table[variant] = (cls, dict(overrides))
+    for where, problem in failures.items():
+        warnings.warn(f"placebench adapters: {where} {problem}", RuntimeWarning, stacklevel=2)
+    return Registry(classes, table, failures)
+
+
 @cache
+def registry() -> Registry:
+    """The adapters of the ``algorithms`` package and of entry points, found once per process."""
+    return _collect()
+
+
 def adapter_classes() -> dict[str, type[Matcher]]:
     """All adapter classes by name: built-in ones from ``algorithms``, then entry points."""
-    import algorithms
-
-    found: dict[str, type[Matcher]] = {}
-    for info in sorted(pkgutil.iter_modules(algorithms.__path__), key=lambda i: i.name):
-        module = importlib.import_module(f"algorithms.{info.name}")
-        for cls in _adapter_classes_in(module):
-            found[cls.name] = cls
-    for ep in sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
-        cls = ep.load()
-        if not (inspect.isclass(cls) and issubclass(cls, Matcher)):
-            raise TypeError(f"entry point {ep.name!r} ({ep.value}) is not a placebench Matcher class")
-        found.setdefault(cls.name, cls)
-    return found
+    return registry().classes
 
 
-@cache
 def variants() -> dict[str, tuple[type[Matcher], dict]]:
     """Every variant name -> (adapter class, parameter overrides)."""
-    table: dict[str, tuple[type[Matcher], dict]] = {}
-    for cls in adapter_classes().values():
-        for variant, overrides in cls.variants.items():
-            if variant in table:
-                raise ValueError(f"variant name {variant!r} is defined twice")
-            table[variant] = (cls, dict(overrides))
-    return table
+    return registry().variants
+
+
+def load_failures() -> dict[str, str]:
+    """Adapter modules, entry points and variants that could not be used, with the reason."""
+    return registry().failures
 
 
 def output_name(spec: str) -> str:
@@ -89,7 +147,10 @@ def make_adapter(spec: str) -> Matcher:
         return SequenceMatcher(inner)
     table = variants()
     if spec not in table:
-        raise UnknownAdapterError(f"unknown adapter {spec!r}; known: {', '.join(sorted(table))} and seq(<distance adapter>)")
+        failed = load_failures()
+        note = "" if not failed else "; not loaded: " + "; ".join(f"{w} {p}" for w, p in failed.items())
+        raise UnknownAdapterError(
+            f"unknown adapter {spec!r}; known: {', '.join(sorted(table))} and seq(<distance adapter>){note}")
     cls, overrides = table[spec]
     return cls(**overrides)
 

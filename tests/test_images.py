@@ -88,11 +88,18 @@ def test_crop_is_one_based_and_inclusive(tmp_path):
     assert read_image_folder(tmp_path, crop=(1, 2, 1, 2)).images[0, 0, 0] == image[1, 0]
 
 
-@pytest.mark.parametrize("crop", [(0, 1, 10, 10), (1, 1, 65, 32), (10, 1, 9, 32), (1, 5, 64, 33)])
+@pytest.mark.parametrize("crop", [(0, 1, 10, 10), (1, 1, 65, 32), (1, 5, 64, 33)])
 def test_crop_outside_the_image_names_the_folder(tmp_path, crop):
     write_png(tmp_path / "a.png", np.zeros((32, 64), np.uint8))
     with pytest.raises(InputError, match="outside the 64x32 image") as info:
         read_image_folder(tmp_path, crop=crop)
+    assert info.value.path == str(tmp_path)
+
+
+def test_inverted_crop_says_so(tmp_path):
+    write_png(tmp_path / "a.png", np.zeros((32, 64), np.uint8))
+    with pytest.raises(InputError, match=r"10,1,9,32 is inverted \(x2 < x1\)") as info:
+        read_image_folder(tmp_path, crop=(10, 1, 9, 32))
     assert info.value.path == str(tmp_path)
 
 

@@ -46,6 +46,10 @@ def crop_box_slices(box: tuple[int, int, int, int], *, height: int, width: int) 
     if len(box) != 4:
         raise ValueError(f"a crop is four numbers x1,y1,x2,y2, got {box!r}")
     x1, y1, x2, y2 = (int(v) for v in box)
+    if x2 < x1 or y2 < y1:
+        side = "x2 < x1" if x2 < x1 else "y2 < y1"
+        raise ValueError(f"crop x1,y1,x2,y2 = {x1},{y1},{x2},{y2} is inverted ({side}): it holds no pixel; "
+                         "corners are 1-based and inclusive, top-left first")
     if not (1 <= x1 <= x2 <= width and 1 <= y1 <= y2 <= height):
         raise ValueError(
             f"crop x1,y1,x2,y2 = {x1},{y1},{x2},{y2} (1-based, inclusive) is outside the {width}x{height} image"
