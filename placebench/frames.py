@@ -206,7 +206,7 @@ def extract_frames(
         command = (
             ffmpeg.input(_ffmpeg_url(path))["V:0"]
             .output("pipe:", stats_enc_pre=_ffmpeg_url(stats_path), stats_enc_pre_fmt=STATS_FORMAT, **output_options)
-            .global_args("-hide_banner", "-nostdin", "-loglevel", "error")
+            .global_args("-hide_banner", "-nostdin", "-xerror", "-loglevel", "error")
             .compile(cmd=ffmpeg_exe())
         )
         bar = tqdm(total=_expected_frames(info, fps), unit="frame", desc=path.name, disable=not progress)
@@ -220,11 +220,17 @@ def extract_frames(
     n_frames = sum(len(c) for c in chunks)
     if n_frames == 0:
         raise InputError(path, f"the video stream yields no frames (empty traversal; FFmpeg: {_last_line(errors)})")
-    if returncode != 0:
-        raise InputError(path, f"FFmpeg could not decode the video (exit {returncode}): {_last_line(errors)}")
+    if returncode != 0 or errors.strip():
+        try:
+            decoded = _parse_timestamps(stats, path)
+        except InputError:
+            decoded = np.empty(0)
+        raise InputError(path, f"the video is damaged: {_decoded_span(decoded, info)}; FFmpeg (exit {returncode}) "
+                               f"reported: {_first_line(errors)}")
     timestamps = _parse_timestamps(stats, path)
     if len(timestamps) != n_frames:
         raise InputError(path, f"FFmpeg reported {len(timestamps)} frame times for {n_frames} frames")
+    _check_coverage(timestamps, info, fps=fps, path=path)
 
     digest = sha256_file(path)
     recipe = {
@@ -277,6 +283,40 @@ def _read_grey_frames(
         log.seek(0)
         errors = log.read().decode(errors="replace")
     return chunks, returncode, errors
+
+
+def _first_line(text: str) -> str:
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    return lines[0] if lines else "no message"
+
+
+def _decoded_span(timestamps: np.ndarray, info: VideoInfo) -> str:
+    total = f" of {info.duration_s:.2f} s" if info.duration_s else ""
+    if len(timestamps) == 0 or not np.isfinite(timestamps[-1]):
+        return f"no frame could be decoded{total}"
+    return f"frames decode up to {timestamps[-1]:.2f} s{total}; from there on it fails"
+
+
+#: Slack (s) of the coverage check beyond one frame interval: audio may outlast the video a little.
+COVERAGE_SLACK_S = 1.0
+
+
+def _check_coverage(timestamps: np.ndarray, info: VideoInfo, *, fps: float | None, path: Path) -> None:
+    """Refuse a decode that ends well before the container's duration (a truncated file).
+
+    The last kept frame must lie within one output frame interval (plus
+    :data:`COVERAGE_SLACK_S`) of the end the container reports.
+    """
+    if info.duration_s is None or not np.isfinite(timestamps[-1]):
+        return
+    native = info.fps or fps or 1.0
+    rate = native if fps is None else min(float(fps), native)
+    end = float(timestamps[-1]) + 1.0 / rate
+    if end + COVERAGE_SLACK_S < info.duration_s:
+        raise InputError(
+            path, f"the video is truncated or damaged: frames decode only up to {timestamps[-1]:.2f} s, but the "
+                  f"container says it lasts {info.duration_s:.2f} s ({timestamps[-1]:.2f}-{info.duration_s:.2f} s "
+                  f"missing)")
 
 
 def _expected_frames(info: VideoInfo, fps: float | None) -> int | None:
