@@ -204,6 +204,21 @@ def load_benchmark(path: str | Path) -> Benchmark:
     return bench
 
 
+def _check_views(bench: Benchmark) -> None:
+    """Every view of the viewpoint test must fit the benchmark's frames."""
+    from placebench.views import VIEWS, view
+
+    width = int(bench.frames["width"])
+    for name in VIEWS:
+        spec = view(name, width=width)
+        for side, columns in (("database", spec.db_columns), ("query", spec.query_columns)):
+            if columns is not None and (columns[0] < 0 or columns[1] > width or columns[1] - columns[0] < 1):
+                raise InputError(
+                    bench.source, f"frames.width {width} is too narrow for view {name!r}: its {side} crop takes "
+                                  f"columns {columns[0]}..{columns[1] - 1}, and every benchmark runs every view of "
+                                  "the viewpoint test")
+
+
 def _check_references(bench: Benchmark) -> None:
     path = bench.source
     gt = bench.ground_truth
@@ -217,7 +232,11 @@ def _check_references(bench: Benchmark) -> None:
         raise InputError(path, "ground_truth of kind 'frame_sync' needs tolerance_frames")
     if gt["kind"] == "pairs" and "file" not in gt:
         raise InputError(path, "ground_truth of kind 'pairs' needs file")
+    _check_views(bench)
     for case in bench.cases():
+        if case.kind == "season_pairs" and case.db_traversal == case.query_traversal:
+            raise InputError(path, f"protocol {case.protocol!r} pairs traversal {case.db_traversal!r} with itself: "
+                                   "every query would find itself (R@1 = 1); pair two different traversals")
         for traversal in (case.db_traversal, case.query_traversal):
             if traversal not in bench.traversals:
                 raise InputError(

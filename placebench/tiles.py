@@ -26,6 +26,7 @@ import os
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +36,7 @@ from placebench.adapters import DistanceAdapter, Matches, Matcher, nearest_match
 from placebench.atomic import atomic_path, write_json
 from placebench.errors import InputError
 from placebench.seqslam.search import SequenceParams
-from placebench.validation import AdapterError, check_distance_matrix, guard, read_only
+from placebench.validation import AdapterError, check_distance_matrix, check_reproducible, guard, read_only
 from placebench.views import apply_view
 
 #: A tile whose output path equals this variable's value fails (to test failure handling).
@@ -215,8 +216,10 @@ def compute_tile(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, plan: T
     for k, name in enumerate(views):
         with guard(label or adapter.name, case=case, view=name):
             db_view, query_view = apply_view(db_block, query_block, name)
-            distances = tiling.distances(db_view, query_view, n_db=plan.n_db)
-            out[k] = check_distance_matrix(distances, n_db=b - a, n_query=d - c)
+            distances = check_distance_matrix(tiling.distances(db_view, query_view, n_db=plan.n_db),
+                                              n_db=b - a, n_query=d - c)
+            check_reproducible(partial(tiling.distances, n_db=plan.n_db), db_view, query_view, distances)
+            out[k] = distances
     return out
 
 

@@ -59,6 +59,31 @@ def check_distance_matrix(distances: object, *, n_db: int, n_query: int) -> np.n
     return distances
 
 
+#: Database and query images of the spot check of :func:`check_reproducible`.
+SPOT_CHECK_SIZE = 4
+
+
+def check_reproducible(distance, db: np.ndarray, query: np.ndarray, distances: np.ndarray) -> None:
+    """Compute the distances of the first few database and query images again and compare.
+
+    ``distance(db, query)`` is the block function that gave ``distances`` for all of ``db`` and
+    ``query``. The same pairs must get the same distances (to float32 rounding) whatever the
+    other images of the call: random output, or output that depends on the batch, is refused.
+    """
+    rows, cols = min(SPOT_CHECK_SIZE, len(db)), min(SPOT_CHECK_SIZE, len(query))
+    if rows == 0 or cols == 0:
+        return
+    again = check_distance_matrix(distance(db[:rows], query[:cols]), n_db=rows, n_query=cols)
+    first = distances[:rows, :cols]
+    tolerance = 1e-4 * np.maximum(np.abs(first), np.abs(again)) + 1e-6
+    if not np.all(np.abs(np.asarray(again, np.float64) - first) <= tolerance):
+        worst = float(np.max(np.abs(np.asarray(again, np.float64) - first)))
+        raise ContractViolation(
+            f"distance_matrix is not reproducible: the distances of the same {rows}x{cols} image pairs, computed "
+            f"again in a smaller call, differ by up to {worst:.6g}; distances must be deterministic and must not "
+            "depend on the other images of the call")
+
+
 def check_matches(found: object, *, n_db: int, n_query: int) -> Matches:
     """``found`` as returned by ``match``, checked; returned unchanged.
 

@@ -57,6 +57,10 @@ def test_cases_and_names(tmp_path):
         ({"ground_truth": {"kind": "position"}}, "needs radius_m"),
         ({"ground_truth": {"kind": "bogus"}}, "invalid benchmark definition at ground_truth/kind"),
         ({"name": "Bad Name"}, "invalid benchmark definition at name"),
+        ({"protocols": {"s": {"kind": "season_pairs", "pairs": [["summer", "summer"]]}}},
+         "pairs traversal 'summer' with itself"),
+        ({"frames": {"width": 48, "height": 32}}, r"frames.width 48 is too narrow for view 'crop48-s0'"),
+        ({"frames": {"width": 61, "height": 32}}, r"frames.width 61 is too narrow for view 'crop48-s6': its query crop takes columns 14..61"),
     ],
 )
 def test_bad_definitions_name_the_file(tmp_path, change, message):
