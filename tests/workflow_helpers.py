@@ -60,6 +60,6 @@ def run_snakemake(root: Path, *args: str, env: dict[str, str] | None = None, tim
     return subprocess.run(command, capture_output=True, text=True, env=environment, timeout=timeout_s + 60)
 
 
-def snakemake(root: Path, *args: str) -> subprocess.CompletedProcess:
-    """The workflow in ``root`` on two cores."""
-    return run_snakemake(root, "-j2", *args)
+def snakemake(root: Path, *args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    """The workflow in ``root`` on two cores (``env`` adds to the environment)."""
+    return run_snakemake(root, "-j2", *args, env=env)

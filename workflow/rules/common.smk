@@ -3,6 +3,7 @@ import re
 import sys
 from pathlib import Path
 
+from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
 from placebench.benchmark import load_benchmark, present_traversals, rate_token
@@ -20,12 +21,14 @@ EMBEDDED_DIR = config["data"].get("embedded") or "resources/embedded"
 REPORTS = config.get("reports", "reports")
 
 BENCHMARKS = {}
+SKIPPED = {}
 for definition in config["benchmarks"]:
     bench = load_benchmark(definition)
     reason = dataset_available(bench, config["data"], generated={"embedded": EMBEDDED_DIR})
     if reason:
         if workflow.is_main_process:
             print(f"placebench: skipping benchmark {bench.name!r}: {reason}", file=sys.stderr)
+        SKIPPED[bench.name] = reason
         continue
     bench, absent = present_traversals(bench, config["data"][bench.dataset])
     for traversal in absent:
@@ -33,6 +36,13 @@ for definition in config["benchmarks"]:
             print(f"placebench: benchmark {bench.name!r}: optional traversal {traversal!r} is absent, skipped",
                   file=sys.stderr)
     BENCHMARKS[bench.name] = bench
+
+
+if not BENCHMARKS:
+    raise WorkflowError(
+        "placebench: no benchmark can run; "
+        + "; ".join(f"{name}: {reason}" for name, reason in SKIPPED.items())
+    )
 
 
 def _alternatives(names):

@@ -1,0 +1,152 @@
+"""The workflow against broken adapters and missing data, through real Snakemake runs on the
+30-second embedded dataset: a broken adapter fails its own jobs with a message naming the adapter,
+the case and the fault, writes no matches, and the other adapters still run."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import yaml
+from tile_helpers import MINI_BENCHMARK, make_mini_project
+from workflow_helpers import make_project, snakemake
+
+BROKEN = textwrap.dedent('''
+    """Adapters that break the contract, each in one way."""
+    from dataclasses import dataclass
+
+    import numpy as np
+    from scipy.spatial.distance import cdist
+
+    from placebench.adapters import DistanceAdapter, Matcher, Matches
+
+
+    @dataclass(frozen=True)
+    class NoParams:
+        pass
+
+
+    def l1(db, query):
+        return cdist(db.reshape(len(db), -1).astype(np.float32), query.reshape(len(query), -1).astype(np.float32),
+                     metric="cityblock").astype(np.float32)
+
+
+    class NaNDistances(DistanceAdapter):
+        name, label, Params, variants = "nan-dist", "NaN", NoParams, {"nan-dist": {}}
+
+        def distance_matrix(self, db, query):
+            return np.full((len(db), len(query)), np.nan, np.float32)
+
+
+    class NegativeInfinity(DistanceAdapter):
+        name, label, Params, variants = "neginf-dist", "-inf", NoParams, {"neginf-dist": {}}
+
+        def distance_matrix(self, db, query):
+            d = l1(db, query)
+            d[0, :] = -np.inf
+            return d
+
+
+    class Bytes(DistanceAdapter):
+        name, label, Params, variants = "uint8-dist", "uint8", NoParams, {"uint8-dist": {}}
+
+        def distance_matrix(self, db, query):
+            return np.minimum(l1(db, query) / 1000, 255).astype(np.uint8)
+
+
+    class Transposed(DistanceAdapter):
+        name, label, Params, variants = "transposed-dist", "transposed", NoParams, {"transposed-dist": {}}
+
+        def distance_matrix(self, db, query):
+            return np.ascontiguousarray(l1(db, query).T)
+
+
+    class Random(DistanceAdapter):
+        name, label, Params, variants = "random-dist", "random", NoParams, {"random-dist": {}}
+
+        def distance_matrix(self, db, query):
+            return np.random.default_rng().random((len(db), len(query)), dtype=np.float32)
+
+
+    class Mutating(DistanceAdapter):
+        name, label, Params, variants = "mutating-dist", "mutating", NoParams, {"mutating-dist": {}}
+
+        def distance_matrix(self, db, query):
+            db[:, 0, 0] = 0
+            return l1(db, query)
+
+
+    class TupleMatcher(Matcher):
+        name, label, Params, variants = "tuple-matcher", "tuple", NoParams, {"tuple-matcher": {}}
+
+        def match(self, db, query):
+            return np.zeros(len(query), np.int64), np.zeros(len(query))
+
+
+    class OutOfRange(Matcher):
+        name, label, Params, variants = "range-matcher", "range", NoParams, {"range-matcher": {}}
+
+        def match(self, db, query):
+            return Matches(np.full(len(query), len(db), np.int64), np.zeros(len(query)))
+''')
+
+FAULTS = {
+    "nan-dist": "non-finite distances",
+    "neginf-dist": "non-finite distances",
+    "uint8-dist": "uint8 values, expected float32",
+    "transposed-dist": "transposed?",
+    "random-dist": "not reproducible",
+    "mutating-dist": "read-only",
+    "tuple-matcher": "match returned tuple, not placebench.adapters.Matches",
+    "range-matcher": "lies outside -1 .. ",
+}
+
+
+def install_broken_adapters(site: Path) -> dict[str, str]:
+    """A package of broken adapters, registered through an entry point; the environment that finds it."""
+    (site / "brokenvpr").mkdir(parents=True)
+    (site / "brokenvpr" / "__init__.py").write_text(BROKEN)
+    dist = site / "brokenvpr-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: brokenvpr\nVersion: 0.1\n")
+    classes = ["NaNDistances", "NegativeInfinity", "Bytes", "Transposed", "Random", "Mutating", "TupleMatcher",
+               "OutOfRange"]
+    (dist / "entry_points.txt").write_text(
+        "[placebench.adapters]\n" + "".join(f"{c.lower()} = brokenvpr:{c}\n" for c in classes))
+    return {"PYTHONPATH": str(site)}
+
+
+def test_broken_adapters_fail_their_own_jobs_and_the_others_run(embedded_mini_dataset, tmp_path):
+    benchmark = {**MINI_BENCHMARK, "protocols": {"seasons": MINI_BENCHMARK["protocols"]["seasons"]},
+                 "adapters": ["sad", *FAULTS]}
+    # tiles of 20 frames: off-diagonal tiles are not square, so a transposed block has the wrong shape
+    root = make_mini_project(tmp_path / "project", embedded_mini_dataset, tile_size=20, benchmark=benchmark)
+    env = install_broken_adapters(tmp_path / "site")
+    result = snakemake(root, "all", env=env)
+    output = result.stdout + result.stderr
+    assert result.returncode != 0, output[-3000:]
+    matches = root / "results" / "matches" / "mini" / "seasons" / "summer-winter"
+    assert len(list((matches / "sad").glob("*.parquet"))) == 7, "the good adapter must still run every view"
+    for adapter, fault in FAULTS.items():
+        assert not (matches / adapter).exists() or not list((matches / adapter).glob("*.parquet")), adapter
+        named = [line for line in output.splitlines() if f"adapter '{adapter}'" in line]
+        assert named, f"no message names adapter {adapter!r}:\n{output[-3000:]}"
+        assert any("mini/seasons/summer-winter" in line and fault in line for line in named), (adapter, named)
+    assert not (root / "reports" / "mini" / "report.md").exists()
+
+
+def test_a_run_where_no_benchmark_can_run_fails_and_says_why(tmp_path):
+    root = make_project(tmp_path / "project")
+    config_path = root / "config" / "config.yaml"
+    config = yaml.safe_load(config_path.read_text())
+    bench_path = root / "benchmarks" / "tiny.yaml"
+    bench = yaml.safe_load(bench_path.read_text())
+    bench["dataset"] = "elsewhere"
+    bench_path.write_text(yaml.safe_dump(bench))
+    config["data"]["elsewhere"] = str(tmp_path / "no-such-folder")
+    config_path.write_text(yaml.safe_dump(config))
+    result = snakemake(root, "all")
+    output = result.stdout + result.stderr
+    assert result.returncode != 0
+    assert "no benchmark can run" in output and "no-such-folder" in output and "does not exist" in output
+    assert not (root / "results").exists()
