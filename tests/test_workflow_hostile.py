@@ -7,6 +7,7 @@ from __future__ import annotations
 import textwrap
 from pathlib import Path
 
+import pytest
 import yaml
 from tile_helpers import MINI_BENCHMARK, make_mini_project
 from workflow_helpers import make_project, snakemake
@@ -149,4 +150,77 @@ def test_a_run_where_no_benchmark_can_run_fails_and_says_why(tmp_path):
     output = result.stdout + result.stderr
     assert result.returncode != 0
     assert "no benchmark can run" in output and "no-such-folder" in output and "does not exist" in output
+    assert not (root / "results").exists()
+
+
+def write_folder_dataset(folder: Path) -> None:
+    """Two image folders of one route, a copy with a zero-byte PNG, and a truncated web MP4."""
+    import cv2
+    import subprocess
+
+    from placebench.frames import ffmpeg_exe
+    from placebench.testing import synthetic_route
+
+    images = synthetic_route(24, seed=5)
+    for name in ("day", "night", "broken"):
+        (folder / name).mkdir(parents=True)
+        for i, image in enumerate(images):
+            assert cv2.imwrite(str(folder / name / f"img{i}.png"), image)
+    (folder / "broken" / "img7.png").write_bytes(b"")
+    web = folder / "web.mp4"
+    subprocess.run([ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-f", "lavfi", "-i",
+                    "testsrc2=size=160x90:rate=25", "-t", "30", "-c:v", "libx264", "-preset", "superfast",
+                    "-movflags", "+faststart", str(web)], check=True)
+    data = web.read_bytes()
+    (folder / "cut.mp4").write_bytes(data[: len(data) // 2])
+
+
+FOLDER_BENCHMARK = {
+    "name": "folders",
+    "title": "Image folders",
+    "dataset": "folders",
+    "traversals": {"day": {"images": "day"}, "night": {"images": "night"}, "broken": {"images": "broken"},
+                   "cut": {"video": "cut.mp4"}},
+    "ground_truth": {"kind": "frame_sync", "tolerance_frames": 1},
+    "protocols": {"pairs": {"kind": "season_pairs", "pairs": [["day", "night"], ["day", "broken"], ["day", "cut"]]}},
+    "adapters": ["sad"],
+}
+
+
+def make_folder_project(root: Path, benchmark: dict) -> Path:
+    (root / "config").mkdir(parents=True)
+    (root / "benchmarks").mkdir()
+    (root / "benchmarks" / "folders.yaml").write_text(yaml.safe_dump(benchmark, sort_keys=False))
+    write_folder_dataset(root / "data")
+    config = {"benchmarks": ["benchmarks/folders.yaml"], "data": {"embedded": None, "folders": "data"},
+              "reports": "reports"}
+    (root / "config" / "config.yaml").write_text(yaml.safe_dump(config))
+    return root
+
+
+def test_bad_data_files_fail_their_jobs_naming_the_file(tmp_path):
+    root = make_folder_project(tmp_path / "project", FOLDER_BENCHMARK)
+    result = snakemake(root, "all")
+    output = result.stdout + result.stderr
+    assert result.returncode != 0
+    assert "data/broken/img7.png: is an empty file (0 bytes), not an image" in output
+    assert "data/cut.mp4: the video is damaged: frames decode up to" in output
+    frames = root / "results" / "frames" / "folders"
+    assert (frames / "day" / "1fps.parquet").is_file() and (frames / "night" / "1fps.parquet").is_file()
+    assert not (frames / "broken").exists() or not list((frames / "broken").iterdir())
+    assert not (frames / "cut").exists() or not list((frames / "cut").iterdir())
+    assert (root / "results" / "matches" / "folders" / "pairs" / "day-night" / "sad" / "full.parquet").is_file()
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"frames": {"width": 48, "height": 32}}, "frames.width 48 is too narrow for view 'crop48-s0'"),
+    ({"protocols": {"pairs": {"kind": "season_pairs", "pairs": [["day", "day"]]}}},
+     "pairs traversal 'day' with itself"),
+])
+def test_definitions_refused_at_load_before_any_job(tmp_path, change, message):
+    root = make_folder_project(tmp_path / "project", {**FOLDER_BENCHMARK, **change})
+    result = snakemake(root, "all")
+    output = result.stdout + result.stderr
+    assert result.returncode != 0
+    assert "benchmarks/folders.yaml" in output and message in output
     assert not (root / "results").exists()
