@@ -68,6 +68,38 @@ class _Reversed(DistanceAdapter):
         return -np.abs(a[:, None, :] - b[None, :, :]).sum(axis=2)
 
 
+class _NegativeInfinity(_Reversed):
+    """Right matches, but one -inf distance: the form is checked before the accuracy."""
+
+    name = "neginf"
+    variants = {"neginf": {}}
+
+    def distance_matrix(self, db, query):
+        d = -super().distance_matrix(db, query)
+        d[0, 0] = -np.inf
+        return d
+
+
+class _Strings(DistanceAdapter):
+    name = "strings"
+    label = "strings"
+    Params = _P
+    variants = {"strings": {}}
+
+    def distance_matrix(self, db, query):
+        return np.full((len(db), len(query)), "near")
+
+
+class _NaNScore(Matcher):
+    name = "nanscore"
+    label = "nanscore"
+    Params = _P
+    variants = {"nanscore": {}}
+
+    def match(self, db, query):
+        return Matches(np.arange(len(query), dtype=np.int64) % len(db), np.full(len(query), np.inf))
+
+
 class _NoDefault(_WrongLength):
     name = "nodefault"
     variants = {"something": {}}
@@ -80,6 +112,9 @@ class _NoDefault(_WrongLength):
         (_WrongLength, "matches for"),
         (_NoDefault, "default variant"),
         (_Reversed, "of the matches right"),
+        (_NegativeInfinity, "non-finite distances"),
+        (_Strings, "<U4 values, expected float32"),
+        (_NaNScore, "matched queries have a non-finite score"),
     ],
 )
 def test_kit_rejects_broken_adapters(cls, message):
