@@ -121,7 +121,7 @@ def test_output_to_a_fifo_streams_the_csv(pair, tmp_path):
     fifo = tmp_path / "pipe.csv"
     os.mkfifo(fifo)
     received: list[str] = []
-    reader = threading.Thread(target=lambda: received.append(fifo.read_text()))
+    reader = threading.Thread(target=lambda: received.append(fifo.read_text()), daemon=True)
     reader.start()
     result = run_cli("match", "sad", str(pair[0]), str(pair[1]), "-o", str(fifo))
     reader.join(timeout=60)
