@@ -13,18 +13,17 @@ import dataclasses
 import sys
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
+from placebench.errors import AdapterError, InputError
 
-from placebench.adapters import Matcher, Matches
-from placebench.atomic import write_text
-from placebench.errors import InputError
-from placebench.gtfiles import read_corridor_npy, write_pairs_csv
-from placebench.images import ORDERS, read_image_folder
-from placebench.registry import UnknownAdapterError, make_adapter
-from placebench.sequence import SequenceMatcher
-from placebench.validation import AdapterError, check_matches, guard, read_only
+if TYPE_CHECKING:
+    from placebench.adapters import Matcher, Matches
+
+# Only what the chosen subcommand needs is imported, inside it: `placebench --help` starts fast.
+
+#: Frame orders of an image folder (placebench.images.ORDERS, restated to keep the import lazy).
+ORDERS = ("number", "name")
 
 PROG = "placebench"
 
@@ -146,6 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def run_convert(args: argparse.Namespace) -> int:
+    from placebench.gtfiles import read_corridor_npy, write_pairs_csv
+
     gt = read_corridor_npy(args.source, n_db=args.n_db, n_query=args.n_query)
     write_pairs_csv(gt, args.output)
     print(f"{PROG} convert-gt: {len(gt)} pairs for {int(gt.has_true_match().sum())} of {gt.n_query} queries, "
@@ -177,6 +178,8 @@ def _field_names(params: Any) -> dict[str, dataclasses.Field]:
 def configure(adapter: Matcher, overrides: dict[str, Any], texts: dict[str, str]) -> Matcher:
     """A new adapter with ``overrides`` applied where its parameters (or, for seq(...), the inner
     adapter's) have them; ``texts`` holds raw ``--set`` values to convert by field type."""
+    from placebench.sequence import SequenceMatcher
+
     if isinstance(adapter, SequenceMatcher):
         outer_fields, inner_fields = _field_names(adapter.params), _field_names(adapter.inner.params)
     else:
@@ -215,6 +218,8 @@ def validate(adapter: Matcher) -> None:
 
 def matches_csv(matches: Matches) -> str:
     """``query_index,matched_db_index,score`` lines; NaN where there is no match."""
+    import numpy as np
+
     lines = ["query_index,matched_db_index,score"]
     for query, (index, score) in enumerate(zip(matches.matched_db_index, matches.score)):
         if index < 0:
@@ -233,6 +238,13 @@ def minimum_frames(adapter: Matcher) -> int:
 
 
 def run_match(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from placebench.atomic import write_text
+    from placebench.images import read_image_folder
+    from placebench.registry import UnknownAdapterError, make_adapter
+    from placebench.validation import check_matches, guard, read_only
+
     try:
         adapter = make_adapter(args.algorithm)
     except UnknownAdapterError as exc:

@@ -16,3 +16,8 @@ class InputError(Exception):
         self.path = str(path)
         self.problem = problem
         super().__init__(f"{self.path}: {problem}")
+
+
+class AdapterError(Exception):
+    """An adapter failed or returned something that breaks its contract; the message names the
+    adapter and, where known, the case and the view."""

@@ -17,10 +17,10 @@ from collections.abc import Iterator
 import numpy as np
 
 from placebench.adapters import Matches
+from placebench.errors import AdapterError
 
-
-class AdapterError(Exception):
-    """An adapter failed or returned something that breaks its contract."""
+__all__ = ["AdapterError", "ContractViolation", "check_distance_matrix", "check_matches", "check_reproducible",
+           "guard", "read_only"]
 
 
 class ContractViolation(ValueError):

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import stat
 import subprocess
 import sys
 import textwrap
@@ -111,10 +112,17 @@ def test_output_through_a_symlink_replaces_the_target_and_keeps_the_link(pair, t
     assert sorted(p.name for p in tmp_path.iterdir()) == ["link.csv", "target.csv"]
 
 
-def test_output_to_dev_null_leaves_the_device_a_device(pair):
-    result = run_cli("match", "sad", str(pair[0]), str(pair[1]), "-o", "/dev/null")
+def test_output_to_a_character_device_leaves_it_a_device(pair, tmp_path):
+    # a private node of the null device (not /dev/null itself, which a broken writer would destroy)
+    device = tmp_path / "null"
+    try:
+        os.mknod(device, 0o666 | stat.S_IFCHR, os.makedev(1, 3))
+    except PermissionError:
+        pytest.skip("creating a device node needs root")
+    result = run_cli("match", "sad", str(pair[0]), str(pair[1]), "-o", str(device))
     assert result.returncode == 0, result.stderr
-    assert Path("/dev/null").is_char_device()
+    assert device.is_char_device()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["null"]
 
 
 def test_output_to_a_fifo_streams_the_csv(pair, tmp_path):
