@@ -45,7 +45,7 @@ def test_reproduces_nordland_1788(shared_dir, tmp_path):
     same_score = np.array([f"{a:.9g}" == f"{b:.9g}" for a, b in zip(ours["score"], golden["score"])])
     for q in np.flatnonzero(~(same_index & same_score)):
         print(f"query {q}: ours {ours.iloc[q].tolist()}, original {golden.iloc[q].tolist()}")
-    assert np.mean(same_index & same_score) >= 0.995
+    assert (same_index & same_score).all()
     assert out.read_text().splitlines()[1] == "0,NaN,NaN"
 
 
@@ -59,8 +59,9 @@ def test_crop_options_reproduce_the_viewpoint_experiment(shared_dir, tmp_path):
     assert code == 0
     ours = pd.read_csv(out)
     golden = pd.read_csv(shared_dir / "golden" / "openseqslam" / "nordland-1788-crop48" / "shift2.csv")
-    same = (ours["matched_db_index"].fillna(-1) == golden["matched_db_index"].fillna(-1)).to_numpy()
-    assert same.mean() >= 0.995
+    same_index = (ours["matched_db_index"].fillna(-1) == golden["matched_db_index"].fillna(-1)).to_numpy()
+    same_score = np.array([f"{a:.9g}" == f"{b:.9g}" for a, b in zip(ours["score"], golden["score"])])
+    assert (same_index & same_score).all(), np.flatnonzero(~(same_index & same_score))
 
 
 def test_help_explains_every_option(capsys):

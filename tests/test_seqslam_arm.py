@@ -2,7 +2,8 @@
 
 Cross-compiles tests/seqslam_arm_harness.c with the kernels' headers and runs it under qemu;
 skipped where the cross compiler or qemu is not installed (Debian: gcc-aarch64-linux-gnu,
-libc6-dev-arm64-cross, qemu-user).
+libc6-dev-arm64-cross, qemu-user), except under CI (``CI=true``), where ``.ci/run`` installs them
+and their absence fails the run.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ci_helpers import skip_unless_ci
 
 from placebench.seqslam import difference_matrix, enhance_contrast, patch_normalise, sad_matrix, velocity_offsets
 from placebench.seqslam import kernels
@@ -25,7 +27,7 @@ FLAGS = ["-O3", "-ffp-contract=off", "-fno-math-errno", "-fno-strict-aliasing", 
 def harness(tmp_path_factory) -> Path:
     compiler, emulator = shutil.which("aarch64-linux-gnu-gcc"), shutil.which("qemu-aarch64")
     if not compiler or not emulator:
-        pytest.skip("aarch64-linux-gnu-gcc or qemu-aarch64 is not installed")
+        skip_unless_ci("aarch64-linux-gnu-gcc or qemu-aarch64 is not installed")
     binary = tmp_path_factory.mktemp("arm") / "harness"
     subprocess.run(
         [compiler, *FLAGS, "-static", f"-I{REPO / 'placebench' / 'seqslam'}", str(REPO / "tests" / "seqslam_arm_harness.c"), "-o", str(binary), "-lm"],

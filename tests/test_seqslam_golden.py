@@ -1,8 +1,9 @@
 """SeqSLAM reproduces the original OpenSeqSLAM (run under Octave) on the shared Nordland data.
 
 Stage by stage on the first 300 frames (bit for bit, on every kernel path this machine has), and
-the match lists of 300 and 1,788 frames and of the crop-shift experiment (>= 99.5% identical;
-every differing query is printed with the margin between its two best starts).
+the match lists of 300 and 1,788 frames and of the crop-shift experiment (every query identical,
+matched index and score to the 9 significant digits the golden files hold; a differing query is
+printed with the margin between its two best starts).
 """
 
 from __future__ import annotations
@@ -24,7 +25,6 @@ from placebench.seqslam import (
 
 pytestmark = pytest.mark.shared
 
-MIN_IDENTICAL = 0.995
 CROP_SHIFTS = (0, 1, 2, 4, 6)
 #: Database crop of the viewpoint experiment: columns 9..56, all rows (1-based, inclusive).
 DB_CROP = (9, 1, 56, 32)
@@ -78,7 +78,7 @@ def compare_to_golden(matches, golden_csv, db, query, label):
             f"original {index[q]} ({expected['score'][q]:.9g}); {start_margin(dd, q)}"
         )
     print(f"{label}: {identical.mean():.4%} of {len(identical)} queries identical")
-    assert identical.mean() >= MIN_IDENTICAL
+    assert identical.all(), f"{label}: {np.count_nonzero(~identical)} queries differ from the original"
 
 
 @pytest.mark.parametrize("path", available_kernels())

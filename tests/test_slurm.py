@@ -3,7 +3,7 @@
 The cluster comes from Debian's packages (``.ci/slurm/install.sh``); the ``slurm_cluster`` fixture
 starts munged, slurmctld and slurmd with ``.ci/slurm/start.sh`` and stops every daemon it started,
 by PID, with ``.ci/slurm/stop.sh``. Without root or without the binaries (a user's machine) the
-tests skip with the reason.
+tests skip with the reason; under CI (``CI=true``) a missing cluster fails the run instead.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from ci_helpers import skip_unless_ci
 from tile_helpers import MINI_BENCHMARK, differing_tables, executed_outputs, make_mini_project, table_files
 from workflow_helpers import run_snakemake
 
@@ -62,7 +63,7 @@ def _why_no_cluster() -> str | None:
 def slurm_cluster(tmp_path_factory) -> SlurmCluster:
     reason = _why_no_cluster()
     if reason:
-        pytest.skip(reason)
+        skip_unless_ci(reason)
     state = tmp_path_factory.mktemp("slurm")
     try:
         # the watcher stops the daemons even if this session is killed before its teardown
