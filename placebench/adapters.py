@@ -34,12 +34,17 @@ class Matches:
         0-based database position matched to each query, ``-1`` where the adapter makes no match.
     score : ndarray of float64, shape (m,)
         Confidence of each match, **lower is more confident** (a distance or a uniqueness
-        ratio); NaN where there is no match. Sweeping a threshold on it gives the
-        precision-recall curve.
+        ratio); finite for every matched query, NaN where there is no match. Sweeping a
+        threshold on it gives the precision-recall curve.
+    ranking : ndarray of int64, shape (m, K), or None
+        A single-image method's K best database positions per query, best first (its first
+        column is ``matched_db_index``), for recall@N; None for a method that ranks nothing
+        beyond its match (a sequence method).
     """
 
     matched_db_index: np.ndarray
     score: np.ndarray
+    ranking: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.matched_db_index.shape != self.score.shape or self.score.ndim != 1:
@@ -47,6 +52,16 @@ class Matches:
         unmatched = self.matched_db_index < 0
         if not np.all(np.isnan(self.score[unmatched])):
             raise ValueError("unmatched queries (index -1) must have a NaN score")
+        bad = np.flatnonzero(~unmatched & ~np.isfinite(self.score))
+        if bad.size:
+            raise ValueError(f"matched queries must have a finite score; query {int(bad[0])} has "
+                             f"{self.score[bad[0]]} ({bad.size} such queries)")
+        if self.ranking is not None:
+            ranking = np.asarray(self.ranking)
+            if ranking.ndim != 2 or ranking.shape[0] != len(self.score) or ranking.shape[1] < 1:
+                raise ValueError(f"ranking must have shape ({len(self.score)}, K), got {ranking.shape}")
+            if not np.array_equal(ranking[:, 0], self.matched_db_index):
+                raise ValueError("the ranking's first column must be the matched database index")
 
     def __len__(self) -> int:
         return len(self.score)
@@ -111,13 +126,21 @@ class DistanceAdapter(Matcher):
         return nearest_matches(self.distance_matrix(db, query))
 
 
-def nearest_matches(distances: np.ndarray) -> Matches:
-    """Best database row per query column; the score is that distance (ties take the first row).
+#: How many database positions a single-image method ranks per query (recall@1..20).
+RANKING_DEPTH = 20
+
+
+def nearest_matches(distances: np.ndarray, *, depth: int = RANKING_DEPTH) -> Matches:
+    """Best database row per query column; the score is that distance (ties take the first row),
+    with the ``depth`` best rows per query (fewer if the database is smaller) as the ranking.
 
     Parameters
     ----------
     distances : ndarray, shape (n, m), rows database, columns query.
     """
-    best = np.argmin(distances, axis=0).astype(np.int64)
+    if distances.shape[0] == 0:
+        raise ValueError("no database images to match against")
+    ranking = np.argsort(distances, axis=0, kind="stable")[:depth].T.astype(np.int64)
+    best = ranking[:, 0].copy()
     score = distances[best, np.arange(distances.shape[1])].astype(np.float64)
-    return Matches(matched_db_index=best, score=score)
+    return Matches(matched_db_index=best, score=score, ranking=ranking)

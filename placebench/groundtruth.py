@@ -10,9 +10,16 @@ frame lists as given, stored sorted and unique, with its tolerance stated explic
   ``+-tolerance_frames`` of the query's (as for Nordland, whose videos are time-synchronised).
 - ``kind="pairs"`` (:func:`from_pairs`): given explicitly, e.g. converted from another format.
 
+Beside the pairs it holds, per query, *the* correct match (``reference_db``: the frame-synchronised
+counterpart, or the database frame nearest by position; -1 where there is none or the rule has
+none, as for explicit pairs), which top-N-within-D counts from, and whether the query's truth is
+known at all (``query_known``: False for a query without a position, inside a GPS gap). A query
+whose truth is unknown has no pairs and no reference, and every metric leaves it out.
+
 On disk (:func:`write_ground_truth`) it is Parquet with int64 columns ``query_pos`` and
 ``db_pos`` and JSON schema metadata (key ``placebench``) holding ``kind``, ``tolerance``,
-``n_db``, ``n_query`` and ``counts``.
+``n_db``, ``n_query``, ``counts``, ``reference_db`` (a list, one entry per query) and
+``unknown_queries`` (the positions of the queries whose truth is unknown).
 """
 
 from __future__ import annotations
@@ -45,6 +52,11 @@ class GroundTruth:
     kind : ``"position"``, ``"frame_sync"`` or ``"pairs"``.
     tolerance : the rule's parameters, e.g. ``{"radius_m": 10.0, ...}``.
     counts : facts about how it was built (pairs, queries with a match, frames without position).
+    reference_db : int64 (n_query,), *the* correct match of each query (the frame-synchronised
+        counterpart or the nearest database frame by position), -1 where there is none; it is
+        one of the query's true matches. None (the default) means -1 for every query.
+    query_known : bool (n_query,), False for a query whose truth is unknown (it then has no pairs
+        and no reference); None (the default) means every query's truth is known.
     """
 
     n_db: int
@@ -54,6 +66,8 @@ class GroundTruth:
     kind: str
     tolerance: dict[str, Any]
     counts: dict[str, int] = field(default_factory=dict)
+    reference_db: np.ndarray | None = None
+    query_known: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         query = np.asarray(self.query_pos)
@@ -68,12 +82,41 @@ class GroundTruth:
         if db.size and (db.min() < 0 or db.max() >= self.n_db):
             raise ValueError(f"db_pos must lie in [0, {self.n_db})")
         keys = np.unique(query * max(self.n_db, 1) + db)
+        reference = self._per_query(self.reference_db, "reference_db", fill=-1)
+        known = self._per_query(self.query_known, "query_known", fill=True)
+        if reference.dtype != np.int64 and reference.size and not np.issubdtype(reference.dtype, np.integer):
+            raise ValueError("reference_db must hold integer positions")
+        reference = reference.astype(np.int64)
+        if reference.size and (reference.min() < -1 or reference.max() >= self.n_db):
+            raise ValueError(f"reference_db must lie in [-1, {self.n_db})")
+        if known.dtype != bool:
+            raise ValueError("query_known must be a boolean array")
+        if np.any(~known[query]):
+            raise ValueError("a query whose truth is unknown cannot have true matches")
+        if np.any(reference[~known] >= 0):
+            raise ValueError("a query whose truth is unknown cannot have a reference match")
         object.__setattr__(self, "n_db", int(self.n_db))
         object.__setattr__(self, "n_query", int(self.n_query))
         object.__setattr__(self, "query_pos", keys // max(self.n_db, 1))
         object.__setattr__(self, "db_pos", keys % max(self.n_db, 1))
         object.__setattr__(self, "tolerance", dict(self.tolerance))
+        object.__setattr__(self, "reference_db", reference)
+        object.__setattr__(self, "query_known", known.copy())
+        with_reference = reference >= 0
+        if np.any(with_reference):
+            listed = self.is_correct(np.flatnonzero(with_reference), reference[with_reference])
+            if not listed.all():
+                first = int(np.flatnonzero(with_reference)[~listed][0])
+                raise ValueError(f"reference match of query {first} is not one of its true matches")
         object.__setattr__(self, "counts", {**dict(self.counts), "pairs": int(keys.size)})
+
+    def _per_query(self, values, name: str, *, fill) -> np.ndarray:
+        if values is None:
+            return np.full(int(self.n_query), fill)
+        array = np.asarray(values)
+        if array.shape != (int(self.n_query),):
+            raise ValueError(f"{name} must have shape ({self.n_query},), got {array.shape}")
+        return array
 
     def __len__(self) -> int:
         return int(self.query_pos.size)
@@ -86,6 +129,10 @@ class GroundTruth:
         result = np.zeros(self.n_query, dtype=bool)
         result[self.query_pos] = True
         return result
+
+    def known(self) -> np.ndarray:
+        """bool (n_query,): True for queries whose truth is known (the only ones any metric counts)."""
+        return self.query_known.copy()
 
     def is_correct(self, query_pos: np.ndarray, db_pos: np.ndarray) -> np.ndarray:
         """bool array of the broadcast shape: is ``db_pos`` a correct match for ``query_pos``?
@@ -120,6 +167,8 @@ class GroundTruth:
             "n_db": self.n_db,
             "n_query": self.n_query,
             "counts": self.counts,
+            "reference_db": [int(v) for v in self.reference_db],
+            "unknown_queries": [int(v) for v in np.flatnonzero(~self.query_known)],
         }
 
 
@@ -163,11 +212,17 @@ def by_position(db_xy: np.ndarray, query_xy: np.ndarray, *, radius_m: float) -> 
             pairs_d.append(inside)
     query_pos = np.concatenate(pairs_q) if pairs_q else np.zeros(0, np.int64)
     db_pos = np.concatenate(pairs_d) if pairs_d else np.zeros(0, np.int64)
+    reference = np.full(len(query), -1, np.int64)
+    positive = np.unique(query_pos)
+    if positive.size:
+        reference[positive] = _nearest_rows(db, db_rows, query[positive])
     gt = GroundTruth(
         n_db=len(db),
         n_query=len(query),
         query_pos=query_pos,
         db_pos=db_pos,
+        reference_db=reference,
+        query_known=query_valid,
         kind="position",
         tolerance={
             "radius_m": float(radius_m),
@@ -179,6 +234,13 @@ def by_position(db_xy: np.ndarray, query_xy: np.ndarray, *, radius_m: float) -> 
         },
     )
     return _with_match_count(gt)
+
+
+def _nearest_rows(db: np.ndarray, rows: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """For each point, the row of ``db`` (among ``rows``) nearest by ``np.hypot``; ties: lower row."""
+    offsets = db[rows][None, :, :] - points[:, None, :]
+    distance = np.hypot(offsets[..., 0], offsets[..., 1])
+    return rows[np.argmin(distance, axis=1)].astype(np.int64)
 
 
 def by_frame_sync(
@@ -213,6 +275,7 @@ def by_frame_sync(
         n_query=len(query),
         query_pos=query_pos,
         db_pos=db_pos,
+        reference_db=_counterparts(db, query, query_pos, db_pos),
         kind="frame_sync",
         tolerance={
             "frames": int(tolerance_frames),
@@ -220,6 +283,18 @@ def by_frame_sync(
         },
     )
     return _with_match_count(gt)
+
+
+def _counterparts(db: np.ndarray, query: np.ndarray, query_pos: np.ndarray, db_pos: np.ndarray) -> np.ndarray:
+    """Per query, the true match whose frame index is nearest the query's (the same index when the
+    database has it; ties: the lower database position), -1 for a query without a true match."""
+    reference = np.full(len(query), -1, np.int64)
+    if query_pos.size:
+        gap = np.abs(db[db_pos] - query[query_pos])
+        order = np.lexsort((db_pos, gap, query_pos))
+        first = np.r_[True, query_pos[order][1:] != query_pos[order][:-1]]
+        reference[query_pos[order][first]] = db_pos[order][first]
+    return reference
 
 
 def from_pairs(
@@ -231,8 +306,14 @@ def from_pairs(
     kind: str = "pairs",
     tolerance: dict[str, Any] | None = None,
     counts: dict[str, int] | None = None,
+    reference_db: np.ndarray | None = None,
+    query_known: np.ndarray | None = None,
 ) -> GroundTruth:
-    """Ground truth from explicit pairs (0-based positions); duplicates are merged."""
+    """Ground truth from explicit pairs (0-based positions); duplicates are merged.
+
+    ``reference_db`` (int (n_query,), -1 = none) names *the* correct match of each query where the
+    source has one; without it no query has one (top-N-within-D is then undefined).
+    """
     gt = GroundTruth(
         n_db=n_db,
         n_query=n_query,
@@ -241,6 +322,8 @@ def from_pairs(
         kind=kind,
         tolerance=tolerance if tolerance is not None else {"rule": "explicit pairs"},
         counts=counts or {},
+        reference_db=reference_db,
+        query_known=query_known,
     )
     return _with_match_count(gt)
 
@@ -254,6 +337,8 @@ def _with_match_count(gt: GroundTruth) -> GroundTruth:
         kind=gt.kind,
         tolerance=gt.tolerance,
         counts={**gt.counts, "queries_with_match": int(gt.has_true_match().sum())},
+        reference_db=gt.reference_db,
+        query_known=gt.query_known,
     )
 
 
@@ -283,10 +368,12 @@ def read_ground_truth(path: str | Path) -> GroundTruth:
     if table.column_names != ["query_pos", "db_pos"]:
         raise InputError(path, f"ground-truth columns are {table.column_names}, expected ['query_pos', 'db_pos']")
     meta = json.loads(raw)
-    missing = {"kind", "tolerance", "n_db", "n_query", "counts"} - set(meta)
+    missing = {"kind", "tolerance", "n_db", "n_query", "counts", "reference_db", "unknown_queries"} - set(meta)
     if missing:
         raise InputError(path, f"ground-truth metadata lacks {sorted(missing)}")
     try:
+        known = np.ones(int(meta["n_query"]), dtype=bool)
+        known[np.asarray(meta["unknown_queries"], dtype=np.int64)] = False
         return GroundTruth(
             n_db=meta["n_db"],
             n_query=meta["n_query"],
@@ -295,6 +382,8 @@ def read_ground_truth(path: str | Path) -> GroundTruth:
             kind=meta["kind"],
             tolerance=meta["tolerance"],
             counts=meta["counts"],
+            reference_db=np.asarray(meta["reference_db"], dtype=np.int64),
+            query_known=known,
         )
-    except ValueError as exc:
+    except (ValueError, IndexError, TypeError) as exc:
         raise InputError(path, f"inconsistent ground truth: {exc}") from exc

@@ -3,7 +3,11 @@
 Conventions: a query's match is *correct* when the ground truth lists the matched database
 position among the query's true matches. A query is *positive* when it has at least one true
 match. Scores are "lower is more confident"; a threshold ``t`` accepts every matched query whose
-score is ``<= t``. Queries without a match (index -1) are never accepted.
+score is ``<= t``. Queries without a match (index -1) are never accepted. A query whose truth is
+unknown (:meth:`GroundTruth.known` is False, e.g. no GPS position) is left out of every metric.
+
+Every metric is a function of the per-query :class:`Outcomes` of one run, so that the bootstrap
+(:mod:`placebench.stats`) computes exactly the same metric on resampled queries.
 """
 
 from __future__ import annotations
@@ -14,6 +18,11 @@ import numpy as np
 
 from placebench.adapters import Matches
 from placebench.groundtruth import GroundTruth
+
+#: The ranks N of recall@N; a single-image adapter's ranking holds this many candidates per query.
+RECALL_NS = (1, 5, 10, 20)
+#: D of Lowry and Andreasson's top-1-within-D (positions).
+WITHIN_D = 2
 
 
 @dataclass(frozen=True)
@@ -36,23 +45,86 @@ class PRCurve:
     n_positive: int
 
 
-def correct_matches(matches: Matches, gt: GroundTruth) -> np.ndarray:
-    """Boolean array (m,): True where the query's match is one of its true matches."""
-    queries = np.arange(len(matches), dtype=np.int64)
-    return np.asarray(gt.is_correct(queries, matches.matched_db_index), dtype=bool)
+@dataclass(frozen=True)
+class Outcomes:
+    """What one run did on each query, as far as any metric needs to know.
+
+    Attributes (every one an ndarray of shape (m,))
+    ----------
+    known : bool, the query's truth is known (False: left out of every metric).
+    positive : bool, the query has at least one true match.
+    matched : bool, the adapter made a match.
+    score : float64, the match's score, NaN where unmatched.
+    correct : bool, the match is one of the query's true matches.
+    has_reference : bool, the ground truth names *the* correct match of the query.
+    within_d : bool, the match lies within ``d`` positions of that correct match.
+    first_true_rank : int64, 1-based rank of the first true match in the adapter's ranking, 0
+        where none of the ranking's ``depth`` candidates is a true match.
+    depth : int, candidates ranked per query (1 for an adapter that makes one match per query).
+    """
+
+    known: np.ndarray
+    positive: np.ndarray
+    matched: np.ndarray
+    score: np.ndarray
+    correct: np.ndarray
+    has_reference: np.ndarray
+    within_d: np.ndarray
+    first_true_rank: np.ndarray
+    depth: int
+
+    def __len__(self) -> int:
+        return len(self.known)
+
+    def take(self, queries: np.ndarray) -> "Outcomes":
+        """The outcomes of ``queries`` (int positions, repeats allowed), in that order."""
+        fields = ("known", "positive", "matched", "score", "correct", "has_reference", "within_d", "first_true_rank")
+        return Outcomes(**{name: getattr(self, name)[queries] for name in fields}, depth=self.depth)
 
 
-def pr_curve(matches: Matches, gt: GroundTruth) -> PRCurve:
-    """Precision-recall curve from sweeping a threshold over the match scores.
+def outcomes(matches: Matches, gt: GroundTruth, *, d: int = WITHIN_D) -> Outcomes:
+    """Per-query outcomes of ``matches`` against ``gt``.
+
+    The ranking is ``matches.ranking`` where the adapter gives one (a single-image adapter's
+    nearest database frames), else the match alone (depth 1).
+    """
+    if len(matches) != gt.n_query:
+        raise ValueError(f"{len(matches)} matches for {gt.n_query} queries")
+    m = gt.n_query
+    queries = np.arange(m, dtype=np.int64)
+    matched_index = matches.matched_db_index
+    correct = np.asarray(gt.is_correct(queries, matched_index), dtype=bool)
+    ranking = matches.ranking if matches.ranking is not None else matched_index[:, None]
+    hits = np.asarray(gt.is_correct(queries[:, None], ranking), dtype=bool)
+    first = np.where(hits.any(axis=1), np.argmax(hits, axis=1) + 1, 0).astype(np.int64)
+    reference = gt.reference_db
+    near = (np.abs(matched_index - reference) <= d) & (matched_index >= 0) & (reference >= 0)
+    return Outcomes(
+        known=gt.known(),
+        positive=gt.has_true_match(),
+        matched=matched_index >= 0,
+        score=matches.score.astype(np.float64),
+        correct=correct,
+        has_reference=reference >= 0,
+        within_d=near,
+        first_true_rank=first,
+        depth=int(ranking.shape[1]),
+    )
+
+
+# -- the metrics, each of per-query outcomes ----------------------------------------------------
+
+
+def pr_curve_of(found: Outcomes) -> PRCurve:
+    """Precision-recall curve from sweeping a threshold over the match scores of known queries.
 
     Precision = correct accepted / accepted; recall = correct accepted / positive queries.
     Queries with equal scores are accepted together (one point per distinct score).
     """
-    correct = correct_matches(matches, gt)
-    n_positive = int(np.count_nonzero(gt.has_true_match()))
-    matched = matches.matched_db_index >= 0
-    scores = matches.score[matched]
-    hits = correct[matched]
+    n_positive = int(np.count_nonzero(found.positive & found.known))
+    scored = found.matched & found.known
+    scores = found.score[scored]
+    hits = found.correct[scored]
     order = np.argsort(scores, kind="stable")
     scores, hits = scores[order], hits[order]
     if len(scores) == 0:
@@ -99,16 +171,55 @@ def extended_precision(curve: PRCurve) -> float:
     return float((curve.precision[0] + recall_at_full_precision(curve)) / 2)
 
 
+def recall_at_n_of(found: Outcomes, *, n: int) -> float:
+    """Known positive queries with a true match among their n best-ranked candidates / known positive
+    queries; NaN where the ranking holds fewer than n candidates (an adapter with one match per query)."""
+    if n < 1:
+        raise ValueError(f"n must be at least 1, got {n}")
+    if n > found.depth:
+        return float("nan")
+    counted = found.positive & found.known
+    total = int(np.count_nonzero(counted))
+    hit = counted & (found.first_true_rank >= 1) & (found.first_true_rank <= n)
+    return float(np.count_nonzero(hit) / total) if total else 0.0
+
+
+def match_accuracy_of(found: Outcomes) -> float:
+    """Correct matches / matched known queries (the OpenSeqSLAM yardstick)."""
+    matched = int(np.count_nonzero(found.matched & found.known))
+    return float(np.count_nonzero(found.correct & found.known) / matched) if matched else 0.0
+
+
+def within_d_of(found: Outcomes) -> float:
+    """Top-1-within-D: known queries whose match lies within D positions of *the* correct match /
+    known queries that have one; NaN where no query has one (ground truth without a reference)."""
+    counted = found.has_reference & found.known
+    total = int(np.count_nonzero(counted))
+    return float(np.count_nonzero(found.within_d & counted) / total) if total else float("nan")
+
+
+# -- the same metrics of matches and ground truth -----------------------------------------------
+
+
+def correct_matches(matches: Matches, gt: GroundTruth) -> np.ndarray:
+    """Boolean array (m,): True where the query's match is one of its true matches."""
+    queries = np.arange(len(matches), dtype=np.int64)
+    return np.asarray(gt.is_correct(queries, matches.matched_db_index), dtype=bool)
+
+
+def pr_curve(matches: Matches, gt: GroundTruth) -> PRCurve:
+    """:func:`pr_curve_of` the outcomes of ``matches``."""
+    return pr_curve_of(outcomes(matches, gt))
+
+
 def recall_at_1(matches: Matches, gt: GroundTruth) -> float:
-    """Correct matches / positive queries, every match accepted."""
-    n_positive = int(np.count_nonzero(gt.has_true_match()))
-    return float(np.count_nonzero(correct_matches(matches, gt)) / n_positive) if n_positive else 0.0
+    """Correct matches / positive known queries, every match accepted."""
+    return recall_at_n_of(outcomes(matches, gt), n=1)
 
 
 def match_accuracy(matches: Matches, gt: GroundTruth) -> float:
-    """Correct matches / matched queries (the OpenSeqSLAM yardstick: fraction of made matches that are right)."""
-    matched = int(np.count_nonzero(matches.matched_db_index >= 0))
-    return float(np.count_nonzero(correct_matches(matches, gt)) / matched) if matched else 0.0
+    """Correct matches / matched known queries."""
+    return match_accuracy_of(outcomes(matches, gt))
 
 
 def top_n_candidates(distances: np.ndarray, *, n: int) -> np.ndarray:
@@ -120,7 +231,7 @@ def top_n_candidates(distances: np.ndarray, *, n: int) -> np.ndarray:
 
     Returns
     -------
-    ndarray of int64, shape (m, n).
+    ndarray of int64, shape (m, min(n, n_db)).
     """
     if n < 1:
         raise ValueError(f"n must be at least 1, got {n}")
@@ -129,12 +240,11 @@ def top_n_candidates(distances: np.ndarray, *, n: int) -> np.ndarray:
 
 
 def recall_at_n(distances: np.ndarray, gt: GroundTruth, *, n: int) -> float:
-    """Positive queries with a true match among their top-n candidates / positive queries."""
-    candidates = top_n_candidates(distances, n=n)
-    queries = np.repeat(np.arange(candidates.shape[0], dtype=np.int64), candidates.shape[1])
-    hit = np.asarray(gt.is_correct(queries, candidates.ravel()), dtype=bool).reshape(candidates.shape)
-    n_positive = int(np.count_nonzero(gt.has_true_match()))
-    return float(np.count_nonzero(hit.any(axis=1)) / n_positive) if n_positive else 0.0
+    """Recall@n of a distance matrix (shape (n_db, m)): :func:`recall_at_n_of` with its ranking."""
+    ranking = top_n_candidates(distances, n=n)
+    found = Matches(ranking[:, 0].copy(), np.take_along_axis(distances, ranking[:, :1].T, axis=0)[0].astype(np.float64),
+                    ranking=ranking)
+    return recall_at_n_of(outcomes(found, gt), n=n)
 
 
 def top_n_within_d(candidates: np.ndarray, true_db: np.ndarray, *, d: int) -> float:
@@ -145,7 +255,7 @@ def top_n_within_d(candidates: np.ndarray, true_db: np.ndarray, *, d: int) -> fl
     Parameters
     ----------
     candidates : ndarray of int64, shape (m, N); -1 entries never count.
-    true_db : ndarray of int64, shape (m,); -1 where a query has no true match (not counted).
+    true_db : ndarray of int64, shape (m,); *the* correct match, -1 where a query has none (not counted).
     """
     candidates = np.asarray(candidates, dtype=np.int64)
     true_db = np.asarray(true_db, dtype=np.int64)
@@ -158,29 +268,31 @@ def top_n_within_d(candidates: np.ndarray, true_db: np.ndarray, *, d: int) -> fl
     return float(np.count_nonzero(correct) / total) if total else 0.0
 
 
-def top1_within_d(matches: Matches, gt: GroundTruth, *, d: int = 2) -> float:
-    """Top-N-within-D with N = 1 for an adapter's own matches: a query is correct when its match lies
-    within ``d`` positions of one of its true matches. Fraction of positive queries that are correct."""
-    matched = matches.matched_db_index
-    gap = np.abs(matched[gt.query_pos] - gt.db_pos)
-    near = np.zeros(gt.n_query, dtype=bool)
-    near[gt.query_pos[(gap <= d) & (matched[gt.query_pos] >= 0)]] = True
-    n_positive = int(np.count_nonzero(gt.has_true_match()))
-    return float(np.count_nonzero(near) / n_positive) if n_positive else 0.0
+def top1_within_d(matches: Matches, gt: GroundTruth, *, d: int = WITHIN_D) -> float:
+    """Top-N-within-D with N = 1 for an adapter's own matches, counted from *the* correct match
+    (``gt.reference_db``): :func:`within_d_of` the outcomes."""
+    return within_d_of(outcomes(matches, gt, d=d))
 
 
 def summarise(matches: Matches, gt: GroundTruth) -> dict[str, float]:
     """Every scalar metric of one run, by name."""
-    curve = pr_curve(matches, gt)
+    return summarise_outcomes(outcomes(matches, gt))
+
+
+def summarise_outcomes(found: Outcomes) -> dict[str, float]:
+    """Every scalar metric of one run's outcomes, by name (recall@N is NaN beyond the ranking's depth)."""
+    curve = pr_curve_of(found)
+    known = found.known
     return {
         "auc_pr": auc_pr(curve),
         "recall_at_100_precision": recall_at_full_precision(curve),
         "f1_max": f1_max(curve),
         "extended_precision": extended_precision(curve),
-        "recall_at_1": recall_at_1(matches, gt),
-        "match_accuracy": match_accuracy(matches, gt),
-        "top1_within_2": top1_within_d(matches, gt, d=2),
-        "n_queries": float(len(matches)),
+        **{f"recall_at_{n}": recall_at_n_of(found, n=n) for n in RECALL_NS},
+        "match_accuracy": match_accuracy_of(found),
+        f"top1_within_{WITHIN_D}": within_d_of(found),
+        "n_queries": float(np.count_nonzero(known)),
+        "n_unknown": float(np.count_nonzero(~known)),
         "n_positive": float(curve.n_positive),
-        "n_matched": float(np.count_nonzero(matches.matched_db_index >= 0)),
+        "n_matched": float(np.count_nonzero(found.matched & known)),
     }

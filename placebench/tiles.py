@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
-from placebench.adapters import DistanceAdapter, Matches, Matcher, nearest_matches
+from placebench.adapters import RANKING_DEPTH, DistanceAdapter, Matches, Matcher, nearest_matches
 from placebench.atomic import atomic_path, write_json
 from placebench.errors import InputError
 from placebench.seqslam.search import SequenceParams
@@ -293,10 +293,11 @@ def _nearest_matches(grid: TileGrid, *, view: int) -> Matches:
     score = np.full(plan.n_query, np.nan)
     if plan.n_db == 0:
         return Matches(matched, score)
+    ranking = np.full((plan.n_query, min(RANKING_DEPTH, plan.n_db)), -1, np.int64)
     for c, d in plan.columns:
         found = nearest_matches(grid.block(view, rows=(0, plan.n_db), columns=(c, d)))
-        matched[c:d], score[c:d] = found.matched_db_index, found.score
-    return Matches(matched, score)
+        matched[c:d], score[c:d], ranking[c:d] = found.matched_db_index, found.score, found.ranking
+    return Matches(matched, score, ranking=ranking)
 
 
 def _sequence_matches(grid: TileGrid, *, view: int, params: SequenceParams) -> Matches:

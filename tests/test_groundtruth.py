@@ -211,9 +211,51 @@ def test_reading_bad_files(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="no placebench ground-truth metadata"):
         read_ground_truth(bare)
 
-    meta = {b"placebench": json.dumps({"kind": "pairs", "tolerance": {}, "n_db": 1, "n_query": 1, "counts": {}}).encode()}
+    meta = {b"placebench": json.dumps({"kind": "pairs", "tolerance": {}, "n_db": 1, "n_query": 1, "counts": {},
+                                      "reference_db": [-1], "unknown_queries": []}).encode()}
     outside = tmp_path / "outside.parquet"
     pq.write_table(pa.table({"query_pos": [0], "db_pos": [5]}).replace_schema_metadata(meta), outside)
     with pytest.raises(InputError, match="inconsistent ground truth") as info:
         read_ground_truth(outside)
     assert info.value.path == str(outside)
+
+
+# --- the correct match and queries whose truth is unknown -------------------------------------
+
+
+def test_reference_is_the_nearest_database_frame_by_position() -> None:
+    # query 0 at x = 0.9: db 0 (x = 0) is 0.9 m away, db 2 (x = 1) 0.1 m: db 2 is *the* correct match
+    db = np.array([[0.0, 0.0], [NAN, NAN], [1.0, 0.0], [5.0, 0.0]])
+    query = np.array([[0.9, 0.0], [NAN, NAN], [20.0, 0.0]])
+    gt = by_position(db, query, radius_m=1.5)
+    np.testing.assert_array_equal(gt.reference_db, [2, -1, -1])
+    # query 1 has no position: unknown; query 2 has one and no db frame nearby: known, no true match
+    np.testing.assert_array_equal(gt.known(), [True, False, True])
+
+
+def test_reference_is_the_frame_synchronised_counterpart() -> None:
+    # Nordland's subset: frame indices 10 apart, tolerance 10 -> true matches are +-1 position
+    index = np.arange(10, 110, 10)
+    gt = by_frame_sync(index, index, tolerance_frames=10)
+    assert gt.true_matches(4).tolist() == [3, 4, 5]
+    np.testing.assert_array_equal(gt.reference_db, np.arange(10))
+    # a query frame the database lacks: the true match with the nearest frame index (ties: lower position)
+    partial = by_frame_sync(np.array([0, 2, 6]), np.array([4, 6, 9]), tolerance_frames=2)
+    np.testing.assert_array_equal(partial.reference_db, [1, 2, -1])
+
+
+def test_unknown_truth_and_reference_survive_the_file(tmp_path: Path) -> None:
+    db = np.array([[0.0, 0.0], [1.0, 0.0]])
+    query = np.array([[1.0, 0.0], [NAN, NAN]])
+    gt = by_position(db, query, radius_m=2.0)
+    write_ground_truth(gt, tmp_path / "gt.parquet")
+    back = read_ground_truth(tmp_path / "gt.parquet")
+    np.testing.assert_array_equal(back.reference_db, [1, -1])
+    np.testing.assert_array_equal(back.known(), [True, False])
+
+
+def test_inconsistent_reference_or_unknown_truth_is_refused() -> None:
+    with pytest.raises(ValueError, match="not one of its true matches"):
+        from_pairs([0], [0], n_db=3, n_query=1, reference_db=np.array([2]))
+    with pytest.raises(ValueError, match="unknown cannot have true matches"):
+        from_pairs([0], [0], n_db=3, n_query=1, query_known=np.array([False]))

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from placebench import metrics
-from placebench.adapters import Matches
-from placebench.groundtruth import GroundTruth
+from placebench.adapters import Matches, nearest_matches
+from placebench.groundtruth import GroundTruth, by_frame_sync, by_position, from_pairs
 
 
 def gt_from(true: dict[int, list[int]], n_db: int, n_query: int) -> GroundTruth:
@@ -94,9 +94,88 @@ def test_top_n_within_d():
     assert metrics.top_n_within_d(candidates, true_db, d=0) == pytest.approx(1 / 3)
 
 
-def test_top1_within_d_uses_every_true_match():
-    gt = gt_from({0: [10], 1: [3, 20], 2: [5], 3: []}, n_db=30, n_query=4)
+def test_top1_within_d_counts_from_the_correct_match():
+    # docs/metrics.md, top-N within D: query 10 with true matches {9, 10, 11} (Nordland's +-1
+    # position), its correct match 10 (the synchronised counterpart). Matched to 13 it is 3 from
+    # the correct match: wrong at D = 2, though within 2 of the true match 11.
+    index = np.arange(20)
+    gt = by_frame_sync(index, index, tolerance_frames=1)
+    assert gt.true_matches(10).tolist() == [9, 10, 11] and gt.reference_db[10] == 10
+    at = np.full(20, -1)
+    at[10] = 13
+    found = matches(at, np.where(at >= 0, 0.5, np.nan))
+    assert metrics.within_d_of(metrics.outcomes(found, gt).take(np.array([10]))) == 0.0
+    assert metrics.top_n_within_d(np.array([[13]]), np.array([10]), d=2) == 0.0
+    at[10] = 12
+    found = matches(at, np.where(at >= 0, 0.5, np.nan))
+    assert metrics.within_d_of(metrics.outcomes(found, gt).take(np.array([10]))) == 1.0
+
+
+def test_top1_within_d_hand_computed():
+    # four queries, correct matches 10, 20, 5 and none (query 3 has no true match)
+    gt = from_pairs([0, 1, 1, 2], [10, 20, 21, 5], n_db=30, n_query=4, reference_db=np.array([10, 20, 5, -1]))
     found = matches([12, 18, -1, 0], [0.1, 0.2, np.nan, 0.3])
-    # q0: |12-10| = 2 ok; q1: |18-20| = 2 ok; q2 unmatched; q3 has no truth (not counted)
+    # q0: |12 - 10| = 2 correct; q1: |18 - 20| = 2 correct; q2 unmatched: wrong; q3 not counted
     assert metrics.top1_within_d(found, gt, d=2) == pytest.approx(2 / 3)
     assert metrics.top1_within_d(found, gt, d=1) == 0.0
+
+
+def test_top1_within_d_is_undefined_without_a_correct_match():
+    gt = gt_from({0: [0, 1]}, n_db=3, n_query=1)  # explicit pairs name no single correct match
+    assert np.isnan(metrics.top1_within_d(matches([0], [0.1]), gt, d=2))
+
+
+def test_queries_with_unknown_truth_count_in_no_metric():
+    # docs/metrics.md, unknown truth: query 1 has no position. Its match (score 0.05, the most
+    # confident) would be a false positive if it counted; it must not.
+    gt = from_pairs([0, 2], [0, 2], n_db=3, n_query=3, query_known=np.array([True, False, True]),
+                    reference_db=np.array([0, -1, 2]))
+    found = matches([0, 1, 1], [0.1, 0.05, 0.2])
+    curve = metrics.pr_curve(found, gt)
+    np.testing.assert_allclose(curve.threshold, [0.1, 0.2])
+    np.testing.assert_allclose(curve.precision, [1.0, 0.5])
+    np.testing.assert_allclose(curve.recall, [0.5, 0.5])
+    summary = metrics.summarise(found, gt)
+    assert summary["recall_at_100_precision"] == 0.5  # would be 0 with query 1 counted
+    assert summary["match_accuracy"] == 0.5  # 1 correct of 2 matched known queries, not 1 of 3
+    assert (summary["n_queries"], summary["n_unknown"], summary["n_matched"]) == (2, 1, 2)
+    assert summary["top1_within_2"] == 1.0  # |1 - 2| <= 2 for query 2; query 1 not counted
+
+
+def test_database_frames_without_position_are_never_truth():
+    db = np.array([[0.0, 0.0], [np.nan, np.nan]])
+    gt = by_position(db, np.array([[0.0, 0.0]]), radius_m=5.0)
+    assert gt.true_matches(0).tolist() == [0]
+
+
+def test_matched_query_with_nan_score_is_refused():
+    # the PR curve once accepted it at its own NaN threshold: [0, 1] with [0.5, NaN] gave AUC 1
+    with pytest.raises(ValueError, match="finite score; query 1"):
+        matches([0, 1], [0.5, np.nan])
+    with pytest.raises(ValueError, match="finite score"):
+        matches([0], [np.inf])
+
+
+def test_recall_at_n_from_the_ranking():
+    # docs/metrics.md, recall@N: three queries ranked by a distance matrix (columns are queries)
+    distances = np.array(
+        [[0.1, 0.9, 0.5],
+         [0.2, 0.1, 0.5],
+         [0.3, 0.2, 0.1]], dtype=np.float32)
+    found = nearest_matches(distances)
+    np.testing.assert_array_equal(found.ranking, [[0, 1, 2], [1, 2, 0], [2, 0, 1]])
+    gt = gt_from({0: [1], 1: [0], 2: [2]}, n_db=3, n_query=3)
+    # q0's true match 1 is ranked 2nd, q1's true match 0 3rd, q2's true match 2 1st
+    result = metrics.outcomes(found, gt)
+    np.testing.assert_array_equal(result.first_true_rank, [2, 3, 1])
+    assert metrics.recall_at_n_of(result, n=1) == pytest.approx(1 / 3)
+    assert metrics.recall_at_n_of(result, n=2) == pytest.approx(2 / 3)
+    assert metrics.recall_at_n_of(result, n=3) == 1.0
+    assert np.isnan(metrics.recall_at_n_of(result, n=5))  # the ranking holds only 3
+
+
+def test_recall_at_n_of_a_sequence_method_is_r_at_1_only():
+    gt = gt_from({0: [0], 1: [1]}, n_db=2, n_query=2)
+    summary = metrics.summarise(matches([0, 0], [0.1, 0.2]), gt)
+    assert summary["recall_at_1"] == 0.5
+    assert all(np.isnan(summary[f"recall_at_{n}"]) for n in (5, 10, 20))

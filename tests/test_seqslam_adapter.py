@@ -170,3 +170,20 @@ def test_seq_over_a_new_adapter_with_its_own_parameters():
     assert np.all(matches.matched_db_index[:3] == -1) and np.all(matches.matched_db_index[3:-3] >= 0)
     with pytest.raises(TypeError):
         SequenceMatcher(SeqSLAM())
+
+
+def test_match_without_a_finite_alternative_is_not_the_most_confident():
+    # 12 database rows, ds 10, Rwindow 10: only starts 0..3 stay inside the database (3 + 0.8 * 10
+    # = 11), and every start more than 5 from the best is past it and scores +inf; the original's
+    # ratio best / inf = 0 would rank this match above every other. It keeps its match and gets
+    # the least confident ratio, 1.
+    rng = np.random.default_rng(5)
+    dd = rng.uniform(0.1, 1.0, (12, 11)).astype(np.float32)
+    found = sequence_search(dd)
+    assert found.matched_db_index[5] >= 0
+    assert found.score[5] == 1.0
+    index, ratio = reference.sequence_search(dd)
+    assert index[5] == found.matched_db_index[5] and ratio[5] == 1.0
+    # with a finite alternative (a longer database) the ratio is best / second, below 1
+    longer = sequence_search(rng.uniform(0.1, 1.0, (40, 11)).astype(np.float32))
+    assert 0 < longer.score[5] < 1

@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 
+from placebench.seqslam.search import NO_ALTERNATIVE_RATIO
+
 
 def patch_normalise(images: np.ndarray, *, patch_size: int = 8, flat_to_127: bool = False) -> np.ndarray:
     """Patch normalisation of grey images, as OpenSeqSLAM computes it.
@@ -160,6 +162,8 @@ def sequence_search(
             value = np.float64(best) / second
         if np.isnan(value):
             continue
+        if np.isinf(second):
+            value = NO_ALTERNATIVE_RATIO
         if velocity_corrected:
             velocity = int(np.nanargmin(per_velocity[:, best_start]))
             position = best_start + int(offsets[velocity, half])

@@ -24,6 +24,12 @@ from placebench.adapters import Matches
 from placebench.seqslam import kernels
 
 
+#: The ratio of a match whose best start has no finite alternative outside the window (best / +inf
+#: would be 0, the most confident value): 1, the least confident a ratio can be (no evidence that
+#: the best start stands out). The matched position is the original's.
+NO_ALTERNATIVE_RATIO = 1.0
+
+
 @dataclass(frozen=True)
 class SequenceParams:
     """Parameters of the contrast enhancement and the sequence search (OpenSeqSLAM's defaults)."""
@@ -167,6 +173,7 @@ def search_block(
     with np.errstate(divide="ignore", invalid="ignore"):
         value = best.astype(np.float64) / second.astype(np.float64)
     ok = ~np.isnan(value)
+    value[ok & np.isinf(second)] = NO_ALTERNATIVE_RATIO
     if velocity_corrected:
         position = start + offsets[velocity, half]
     else:
