@@ -21,8 +21,10 @@ protocols:
   alternate:
     kind: alternate_split
     traversal: summer
-    fps: 12
-    step_s: 3
+    # Garforth and Webb's split: every source frame (25 fps here), by source frame number; a step
+    # of 90 frames (their Bebop step; 3.6 s) makes every offset a whole number of frames
+    fps: native
+    step_frames: 90
     offsets: ["1/6", "1/3", "1/2", "2/3", "5/6"]
 adapters: [seqslam, sad, hog, seq(sad), seq(hog)]
 experiments:

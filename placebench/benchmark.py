@@ -44,6 +44,7 @@ class Case:
     offset: Fraction | None = None
     step_s: float | None = None
     tolerance_frames: int | None = None
+    step_frames: int | None = None
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,8 @@ class Benchmark:
     experiments: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
     loop_closure: dict[str, Any] | None = None
     route_map: dict[str, Any] | None = None
+    statistics: dict[str, Any] = dataclasses.field(default_factory=dict)
+    """Settings of the bootstrap intervals and paired tests (:class:`placebench.stats.BootstrapSettings`)."""
 
     @property
     def adapter_outputs(self) -> tuple[str, ...]:
@@ -87,8 +90,9 @@ class Benchmark:
                             spec["traversal"],
                             rate_token(spec["fps"]),
                             offset=offset,
-                            step_s=float(spec["step_s"]),
+                            step_s=float(spec["step_s"]) if "step_s" in spec else None,
                             tolerance_frames=int(spec.get("tolerance_frames", 0)),
+                            step_frames=int(spec["step_frames"]) if "step_frames" in spec else None,
                         )
                     )
         return found
@@ -152,14 +156,22 @@ def present_traversals(bench: Benchmark, data_dir: str | Path) -> tuple[Benchmar
     return dataclasses.replace(bench, traversals=traversals, protocols=protocols), absent
 
 
-def rate_token(fps: float) -> str:
-    """``1`` -> ``1fps``, ``12.5`` -> ``12.5fps``."""
+#: The rate token (and ``fps`` value) of every source frame, at the video's own rate.
+NATIVE = "native"
+
+
+def rate_token(fps: float | str) -> str:
+    """``1`` -> ``1fps``, ``12.5`` -> ``12.5fps``, ``native`` -> ``native``."""
+    if fps == NATIVE:
+        return NATIVE
     value = float(fps)
     return f"{int(value)}fps" if value.is_integer() else f"{value:g}fps"
 
 
-def fps_of(rate: str) -> float:
-    """Inverse of :func:`rate_token`."""
+def fps_of(rate: str) -> float | None:
+    """Inverse of :func:`rate_token`; None for the native rate (every frame)."""
+    if rate == NATIVE:
+        return None
     return float(rate.removesuffix("fps"))
 
 
@@ -199,6 +211,7 @@ def load_benchmark(path: str | Path) -> Benchmark:
         experiments=raw.get("experiments", {}),
         loop_closure=({"exclusion_frames": 30, **raw["loop_closure"]} if "loop_closure" in raw else None),
         route_map=raw.get("route_map"),
+        statistics=raw.get("statistics", {}),
     )
     _check_references(bench)
     return bench
@@ -236,7 +249,9 @@ def _check_references(bench: Benchmark) -> None:
     if len(set(names)) != len(names):
         raise InputError(path, "adapters lists the same adapter twice")
     for experiment, spec in bench.experiments.items():
-        unlisted = [a for a in spec["adapters"] if output_name(a) not in names]
+        compared = [side.strip().partition("@")[0] for text in spec.get("claim", {}).get("expect", [])
+                    for side in text.split(">")]
+        unlisted = [a for a in [*spec["adapters"], *compared] if output_name(a) not in names]
         if unlisted:
             raise InputError(path, f"experiment {experiment!r} names adapters not in the benchmark's adapters: "
                                    f"{', '.join(unlisted)}")

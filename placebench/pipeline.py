@@ -6,6 +6,7 @@ on bad input, so a failed job leaves no output behind.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -114,45 +115,88 @@ def build_case(bench: Benchmark, case: Case, *, db_frames: str | Path, query_fra
         for table, path in ((db, db_frames), (query, query_frames)):
             if len(table) == 0:
                 raise InputError(path, "traversal has no frames")
-        truth = _pair_ground_truth(bench, db, query, db_positions=db_positions, query_positions=query_positions,
-                                   gt_file=gt_file)
+        db, truth = _pair_ground_truth(bench, db, query, db_positions=db_positions, query_positions=query_positions,
+                                       gt_file=gt_file)
         data = CaseData(db, query, truth)
     write_case(data, db=out_db, query=out_query, gt=out_gt)
 
 
 def _alternate_case(case: Case, table, *, source) -> CaseData:
+    """Database = frames k*step, query = frames k*step + offset. At the native rate these are source
+    frame numbers (every decoded frame is in the table); at a resampled rate, positions in the table."""
     fps = fps_of(case.rate)
-    step = int(round(case.step_s * fps))
+    rate = fps if fps is not None else table.recipe.get("source_fps")
+    step = alternate_step(case, rate=rate, source=source)
     offset = frames_of_fraction(step, case.offset, source=source)
-    db_pos, query_pos = alternate_split_positions(len(table), step=step, offset=offset)
+    if fps is None:
+        db_pos, query_pos = _split_by_frame_number(table.frame_index, step=step, offset=offset, source=source)
+    else:
+        db_pos, query_pos = alternate_split_positions(len(table), step=step, offset=offset)
     if len(db_pos) == 0:
         raise InputError(source, f"traversal {case.db_traversal!r} is too short for a {step}-frame step")
     k = np.arange(len(db_pos), dtype=np.int64)
     same_k = by_frame_sync(k, k, tolerance_frames=case.tolerance_frames)
     gt = from_pairs(same_k.query_pos, same_k.db_pos, n_db=len(k), n_query=len(k), kind="alternate_split",
+                    reference_db=same_k.reference_db,
                     tolerance={"rule": "same k", "k_within": case.tolerance_frames, "step_frames": step,
-                               "offset_frames": offset, "fps": fps})
+                               "offset_frames": offset, "fps": fps if fps is not None else "native",
+                               "source_fps": rate})
     return CaseData(table.select(db_pos), table.select(query_pos), gt)
 
 
-def _pair_ground_truth(bench, db, query, *, db_positions, query_positions, gt_file) -> GroundTruth:
+def alternate_step(case: Case, *, rate: float | None, source) -> int:
+    """The split's step in frames: ``step_frames``, or ``step_s`` times the frame rate when that is a
+    whole number of frames (to 1e-6 frame); otherwise an error naming ``source``."""
+    if case.step_frames is not None:
+        return int(case.step_frames)
+    if rate is None:
+        raise InputError(source, "the video's frame rate is unknown, so step_s cannot be converted: give step_frames")
+    frames = case.step_s * rate
+    if abs(frames - round(frames)) > 1e-6 or round(frames) < 2:
+        raise InputError(source, f"protocol {case.protocol!r}: step_s {case.step_s:g} s at {rate:g} fps is "
+                                 f"{frames:g} frames, not a whole number; give step_frames instead")
+    return int(round(frames))
+
+
+def _split_by_frame_number(frame_index: np.ndarray, *, step: int, offset: int, source) -> tuple[np.ndarray, np.ndarray]:
+    """Table positions of source frames k*step (database) and k*step + offset (query), for every k
+    where both exist; an error if a source frame between them is missing."""
+    frame_index = np.asarray(frame_index, dtype=np.int64)
+    if len(frame_index) and not np.array_equal(frame_index, np.arange(frame_index[0], frame_index[0] + len(frame_index))):
+        raise InputError(source, "frames at the native rate must be consecutive source frames")
+    first = int(frame_index[0]) if len(frame_index) else 0
+    db_pos, query_pos = alternate_split_positions(len(frame_index) + first, step=step, offset=offset)
+    keep = db_pos >= first
+    return db_pos[keep] - first, query_pos[keep] - first
+
+
+def _pair_ground_truth(bench, db, query, *, db_positions, query_positions, gt_file):
+    """(database table, ground truth) of a season pair. With ground truth by position the database
+    keeps only its frames that have a position: a match to a frame of unknown place could be
+    neither right nor wrong, so no adapter is offered one (how many were left out is counted)."""
     spec = bench.ground_truth
     if spec["kind"] == "frame_sync":
         _check_same_frames(db, query)
-        return by_frame_sync(db.frame_index, query.frame_index, tolerance_frames=int(spec["tolerance_frames"]))
+        return db, by_frame_sync(db.frame_index, query.frame_index, tolerance_frames=int(spec["tolerance_frames"]))
     if spec["kind"] == "pairs":
         from placebench.gtfiles import read_pairs_file
 
-        return read_pairs_file(gt_file, fmt=spec.get("format", "csv"), n_db=len(db), n_query=len(query))
+        return db, read_pairs_file(gt_file, fmt=spec.get("format", "csv"), n_db=len(db), n_query=len(query))
     from placebench.gps import local_xy
 
     db_pos = pd.read_parquet(db_positions)
     query_pos = pd.read_parquet(query_positions)
+    for table, positions, path in ((db, db_pos, db_positions), (query, query_pos, query_positions)):
+        if len(positions) != len(table):
+            raise InputError(path, f"has {len(positions)} positions for {len(table)} frames")
     origin = _first_valid(db_pos, source=db_positions)
     db_xy = np.column_stack(local_xy(db_pos["lat_deg"].to_numpy(), db_pos["lon_deg"].to_numpy(), origin_deg=origin))
     query_xy = np.column_stack(
         local_xy(query_pos["lat_deg"].to_numpy(), query_pos["lon_deg"].to_numpy(), origin_deg=origin))
-    return by_position(db_xy, query_xy, radius_m=float(spec["radius_m"]))
+    placed = np.flatnonzero(np.isfinite(db_xy).all(axis=1))
+    truth = by_position(db_xy[placed], query_xy, radius_m=float(spec["radius_m"]))
+    counts = {**truth.counts, "db_without_position": int(len(db_xy) - len(placed))}
+    return db.select(placed), dataclasses.replace(truth, counts=counts)
 
 
 def _check_same_frames(db, query) -> None:
@@ -205,30 +249,47 @@ def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: 
         else:
             found = {name: adapter.match(*apply_view(db_table.images, query_table.images, name)) for name in names}
     for view_name, out in views.items():
-        matches = found[view_name]
-        frame = pd.DataFrame(
-            {
-                "query_index": np.arange(len(matches), dtype=np.int64),
-                "matched_db_index": matches.matched_db_index.astype(np.int64),
-                "score": matches.score.astype(np.float64),
-            }
-        )
-        meta = {"adapter": adapter_spec, "label": display_label(adapter_spec), "parameters": adapter.describe(),
-                "view": view_name}
-        write_table(frame, out, metadata=meta)
+        write_matches(found[view_name], out, metadata={
+            "adapter": adapter_spec, "label": display_label(adapter_spec), "parameters": adapter.describe(),
+            "view": view_name})
+
+
+#: The matches file's column holding a single-image adapter's ranking (list of int64 per query).
+RANKING_COLUMN = "ranking"
+
+
+def write_matches(matches: Matches, out: str | Path, *, metadata: dict) -> None:
+    """One row per query: ``query_index, matched_db_index, score``, and for an adapter that ranks
+    the database a fourth column ``ranking`` (its best database positions, best first)."""
+    columns = {
+        "query_index": np.arange(len(matches), dtype=np.int64),
+        "matched_db_index": matches.matched_db_index.astype(np.int64),
+        "score": matches.score.astype(np.float64),
+    }
+    if matches.ranking is not None:
+        columns[RANKING_COLUMN] = list(np.asarray(matches.ranking, dtype=np.int64))
+    write_table(pd.DataFrame(columns), out, metadata=metadata)
 
 
 def read_matches(path: str | Path) -> Matches:
     frame = pd.read_parquet(path)
-    return Matches(frame["matched_db_index"].to_numpy(np.int64), frame["score"].to_numpy(np.float64))
+    ranking = None
+    if RANKING_COLUMN in frame.columns:
+        ranking = np.stack(frame[RANKING_COLUMN].to_numpy()).astype(np.int64) if len(frame) else None
+    try:
+        return Matches(frame["matched_db_index"].to_numpy(np.int64), frame["score"].to_numpy(np.float64),
+                       ranking=ranking)
+    except ValueError as exc:
+        raise InputError(path, f"not valid matches ({exc})") from exc
 
 
 # -- evaluation ----------------------------------------------------------------------------------
 
 
 def evaluate(gt: str | Path, *, runs: list[dict], labels: dict[str, str], out_metrics: str | Path,
-             out_curves: str | Path) -> None:
-    """Metrics of every adapter and view on one case.
+             out_curves: str | Path, out_queries: str | Path | None = None) -> None:
+    """Metrics of every adapter and view on one case, their PR curves and (``out_queries``) the
+    per-query outcomes that the report's intervals and paired tests resample.
 
     ``runs`` lists one dict per matches file: ``adapter``, ``label``, ``view`` and ``path``;
     ``labels`` (benchmark, protocol, pair) are copied into every row.
@@ -236,29 +297,54 @@ def evaluate(gt: str | Path, *, runs: list[dict], labels: dict[str, str], out_me
     from placebench.groundtruth import read_ground_truth
 
     truth = read_ground_truth(gt)
-    rows, curves = [], []
+    rows, curves, per_query = [], [], []
     for run in runs:
         found = read_matches(run["path"])
         if len(found) != truth.n_query:
             raise InputError(run["path"], f"has {len(found)} queries, the ground truth {gt} has {truth.n_query}")
         keys = {**labels, "adapter": run["adapter"], "label": run["label"], "view": run["view"]}
-        rows.append({**keys, **metrics.summarise(found, truth)})
-        curve = metrics.pr_curve(found, truth)
+        result = metrics.outcomes(found, truth)
+        rows.append({**keys, **metrics.summarise_outcomes(result),
+                     "n_db_without_position": float(truth.counts.get("db_without_position", 0))})
+        curve = metrics.pr_curve_of(result)
         curves.append(pd.DataFrame({**keys, "threshold": curve.threshold, "precision": curve.precision,
                                     "recall": curve.recall}))
+        per_query.append(outcomes_frame(result, keys=keys))
     write_table(pd.DataFrame(rows), out_metrics, metadata={"ground_truth": truth.kind, "tolerance": truth.tolerance})
     write_table(pd.concat(curves, ignore_index=True), out_curves)
+    if out_queries is not None:
+        write_table(pd.concat(per_query, ignore_index=True), out_queries)
 
 
-def collect(parts: list[str | Path], *, out_parquet: str | Path, out_csv: str | Path) -> None:
-    """Concatenate per-case tables in a fixed order (sorted by their key columns)."""
+OUTCOME_COLUMNS = ("known", "positive", "matched", "score", "correct", "has_reference", "within_d", "first_true_rank")
+
+
+def outcomes_frame(found: metrics.Outcomes, *, keys: dict) -> pd.DataFrame:
+    """Per-query outcomes as a table: ``keys`` on every row, ``query``, the outcome columns and ``depth``."""
+    columns = {**keys, "query": np.arange(len(found), dtype=np.int64)}
+    columns.update({name: getattr(found, name) for name in OUTCOME_COLUMNS})
+    columns["depth"] = np.full(len(found), found.depth, np.int64)
+    return pd.DataFrame(columns)
+
+
+def outcomes_of_frame(frame: pd.DataFrame) -> metrics.Outcomes:
+    """Inverse of :func:`outcomes_frame` for the rows of one run, in query order."""
+    frame = frame.sort_values("query", kind="stable")
+    return metrics.Outcomes(**{name: frame[name].to_numpy() for name in OUTCOME_COLUMNS},
+                            depth=int(frame["depth"].iloc[0]) if len(frame) else 1)
+
+
+def collect(parts: list[str | Path], *, out_parquet: str | Path, out_csv: str | Path | None = None) -> None:
+    """Concatenate per-case tables in a fixed order (sorted by their key columns); CSV too with ``out_csv``."""
     frames = [pd.read_parquet(path) for path in parts]
     table = pd.concat(frames, ignore_index=True)
-    keys = [c for c in ("benchmark", "protocol", "pair", "adapter", "view", "threshold") if c in table.columns]
+    keys = [c for c in ("benchmark", "protocol", "pair", "adapter", "view", "threshold", "query")
+            if c in table.columns]
     table = table.sort_values(keys, kind="stable").reset_index(drop=True)
     write_table(table, out_parquet)
-    with atomic_path(out_csv) as tmp:
-        table.to_csv(tmp, index=False, float_format="%.6g")
+    if out_csv is not None:
+        with atomic_path(out_csv) as tmp:
+            table.to_csv(tmp, index=False, float_format="%.6g")
 
 
 # -- loop closure --------------------------------------------------------------------------------

@@ -2,7 +2,9 @@
 
 The leaderboard ranks adapters by their mean AUC-PR over the ranked protocol's pairs on the full
 images. An adapter is ranked only if its results for every crop shift of the viewpoint test are
-present; otherwise it is listed as unranked with the missing views named.
+present; otherwise it is listed as unranked with the missing views named. Where the per-query
+outcomes are given, every R@1, R@N, AUC-PR and within-D figure gets a bootstrap interval and
+neighbouring ranks a paired test (:mod:`placebench.stats`).
 """
 
 from __future__ import annotations
@@ -19,20 +21,40 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from placebench import metrics  # noqa: E402
 from placebench.atomic import atomic_path, write_json, write_text  # noqa: E402
 from placebench.benchmark import Benchmark  # noqa: E402
+from placebench.pipeline import outcomes_of_frame  # noqa: E402
 from placebench.registry import output_name  # noqa: E402
+from placebench.stats import BootstrapSettings, format_interval, holm, interval, paired_p_value, resampled  # noqa: E402
 from placebench.views import CROP_SHIFTS, CROP_VIEWS, FULL, OFFSET40  # noqa: E402
 
-MAIN_METRICS = ("auc_pr", "recall_at_100_precision", "f1_max", "recall_at_1", "match_accuracy")
+MAIN_METRICS = ("auc_pr", "recall_at_100_precision", "f1_max", "recall_at_1", "recall_at_5", "recall_at_10",
+                "recall_at_20", "match_accuracy")
 METRIC_LABELS = {
     "auc_pr": "AUC-PR",
     "recall_at_100_precision": "R@100%P",
     "f1_max": "F1max",
     "recall_at_1": "R@1",
+    "recall_at_5": "R@5",
+    "recall_at_10": "R@10",
+    "recall_at_20": "R@20",
     "match_accuracy": "match accuracy",
     "extended_precision": "EP",
+    "top1_within_2": "top-1 within 2",
 }
+#: The metrics that get a bootstrap interval, each a function of per-query outcomes.
+INTERVAL_METRICS = {
+    "auc_pr": lambda found: metrics.auc_pr(metrics.pr_curve_of(found)),
+    **{f"recall_at_{n}": (lambda found, n=n: metrics.recall_at_n_of(found, n=n)) for n in metrics.RECALL_NS},
+    "top1_within_2": metrics.within_d_of,
+}
+#: Columns of the leaderboard whose figure is shown with its interval.
+LEADERBOARD_INTERVALS = ("auc_pr", "recall_at_1", "recall_at_5", "recall_at_10", "recall_at_20")
+SEQUENCE_NOTE = ("R@5, R@10 and R@20 are n/a for sequence methods (SeqSLAM, seq(...)): the sequence search "
+                 "returns one best-scoring trajectory per query, and a runner-up start is not a ranked "
+                 "alternative (it is taken outside a window around the best only to score the best's "
+                 "uniqueness), so they have no ranking to count in; their R@1 is their match.")
 
 
 @dataclass
@@ -45,17 +67,56 @@ class Section:
     notes: list[str] = field(default_factory=list)
 
 
-def _adapter_summary(rows: pd.DataFrame) -> dict:
-    """One adapter's label, main metrics on the full images and recall@1 per crop shift, means over pairs."""
+class Intervals:
+    """Bootstrap intervals and resampled values of the metrics of one benchmark's per-query outcomes.
+
+    ``queries`` has one row per (protocol, pair, adapter, view, query) with the outcome columns
+    (:func:`placebench.pipeline.outcomes_frame`). Results are computed on first use and kept.
+    """
+
+    def __init__(self, queries: pd.DataFrame, *, settings: BootstrapSettings):
+        self.settings = settings
+        self._groups = {key: frame for key, frame in queries.groupby(["protocol", "pair", "adapter", "view"], sort=True)}
+        self._cache: dict = {}
+
+    def has(self, protocol: str, pairs: list[str], adapter: str, view: str) -> bool:
+        return all((protocol, pair, adapter, view) in self._groups for pair in pairs)
+
+    def resampled(self, protocol: str, pairs: list[str], adapter: str, view: str):
+        """(estimate by metric, resampled values by metric): means over ``pairs``."""
+        key = (protocol, tuple(pairs), adapter, view)
+        if key not in self._cache:
+            runs = {f"{protocol}/{pair}": outcomes_of_frame(self._groups[(protocol, pair, adapter, view)])
+                    for pair in pairs}
+            self._cache[key] = resampled(runs, INTERVAL_METRICS, settings=self.settings)
+        return self._cache[key]
+
+    def interval(self, protocol: str, pairs: list[str], adapter: str, view: str, metric: str) -> tuple[float, float]:
+        if not self.has(protocol, pairs, adapter, view):
+            return float("nan"), float("nan")
+        return interval(self.resampled(protocol, pairs, adapter, view)[1][metric], level=self.settings.level)
+
+
+def _adapter_summary(rows: pd.DataFrame, *, intervals: Intervals | None = None, protocol: str = "",
+                     adapter: str = "") -> dict:
+    """One adapter's label, main metrics on the full images and recall@1 per crop shift, means over
+    pairs; with ``intervals``, ``<label> lo`` and ``<label> hi`` for the figures that have one."""
     full = rows[rows["view"] == FULL]
+    pairs = sorted(full["pair"].unique())
     summary = {"label": full["label"].iloc[0]}
-    summary.update({METRIC_LABELS[m]: full[m].mean() for m in MAIN_METRICS})
+    for m in MAIN_METRICS:
+        if m in full.columns:
+            summary[METRIC_LABELS[m]] = full[m].mean()
+            if intervals is not None and m in LEADERBOARD_INTERVALS:
+                low, high = intervals.interval(protocol, pairs, adapter, FULL, m)
+                summary[f"{METRIC_LABELS[m]} lo"], summary[f"{METRIC_LABELS[m]} hi"] = low, high
     for shift, view_name in zip(CROP_SHIFTS, CROP_VIEWS):
         summary[f"R@1 crop s{shift}"] = rows[rows["view"] == view_name]["recall_at_1"].mean()
     return summary
 
 
-def leaderboard(metrics: pd.DataFrame, *, protocol: str, adapters: list[str]) -> tuple[pd.DataFrame, dict[str, list[str]]]:
+def leaderboard(metrics: pd.DataFrame, *, protocol: str, adapters: list[str],
+                intervals: Intervals | None = None) -> tuple[pd.DataFrame, dict[str, list[str]]]:
     """Ranked table of adapters and the unranked ones with the views they lack.
 
     Parameters
@@ -63,6 +124,7 @@ def leaderboard(metrics: pd.DataFrame, *, protocol: str, adapters: list[str]) ->
     metrics : one row per (protocol, pair, adapter, view) with the metric columns.
     protocol : the protocol whose pairs rank the adapters.
     adapters : the adapters expected.
+    intervals : where given, the interval bounds of the AUC-PR and recall@N columns.
     """
     rows = metrics[metrics["protocol"] == protocol]
     pairs = sorted(rows["pair"].unique())
@@ -78,12 +140,143 @@ def leaderboard(metrics: pd.DataFrame, *, protocol: str, adapters: list[str]) ->
         if missing:
             unranked[adapter] = missing
             continue
-        ranked.append({"adapter": adapter, **_adapter_summary(mine)})
+        ranked.append({"adapter": adapter, **_adapter_summary(mine, intervals=intervals, protocol=protocol,
+                                                             adapter=adapter)})
     table = pd.DataFrame(ranked)
     if not table.empty:
         table = table.sort_values(["AUC-PR", "adapter"], ascending=[False, True], kind="stable").reset_index(drop=True)
         table.insert(0, "rank", range(1, len(table) + 1))
     return table, unranked
+
+
+def paired_comparisons(board: pd.DataFrame, intervals: Intervals, *, protocol: str, pairs: list[str],
+                       metric: str = "auc_pr") -> pd.DataFrame:
+    """A paired bootstrap test of ``metric`` (full images, mean over ``pairs``) for every two ranked
+    adapters, with Holm's correction over all of them.
+
+    Returns
+    -------
+    One row per pair of adapters, higher-ranked first: ``adapter``, ``other``, ``difference``,
+    ``p``, ``p (Holm)``, ``significant`` (adjusted p below the settings' alpha).
+    """
+    names = list(board["adapter"]) if not board.empty else []
+    rows = []
+    for i, first in enumerate(names):
+        for second in names[i + 1:]:
+            estimate_a, values_a = intervals.resampled(protocol, pairs, first, FULL)
+            estimate_b, values_b = intervals.resampled(protocol, pairs, second, FULL)
+            delta = estimate_a[metric] - estimate_b[metric]
+            rows.append({"adapter": first, "other": second, "difference": delta,
+                         "p": paired_p_value(delta, values_a[metric] - values_b[metric])})
+    table = pd.DataFrame(rows, columns=["adapter", "other", "difference", "p"])
+    table["p (Holm)"] = holm(table["p"].to_numpy()) if len(table) else []
+    table["significant"] = table["p (Holm)"] < intervals.settings.alpha
+    return table
+
+
+def _with_next_rank(board: pd.DataFrame, comparisons: pd.DataFrame) -> pd.DataFrame:
+    """The leaderboard with a column saying whether each adapter differs significantly from the next."""
+    board = board.copy()
+    marks = []
+    for i, adapter in enumerate(board["adapter"]):
+        if i + 1 == len(board):
+            marks.append("")
+            continue
+        row = comparisons[(comparisons["adapter"] == adapter) & (comparisons["other"] == board["adapter"].iloc[i + 1])]
+        p = float(row["p (Holm)"].iloc[0])
+        marks.append(f"{'yes' if bool(row['significant'].iloc[0]) else 'no'} (p = {p:.3g})")
+    board["differs from next"] = marks
+    return board
+
+
+def _side(text: str) -> tuple[str, str]:
+    """``seqslam`` -> (seqslam, full); ``seqslam@crop48-s6`` -> (seqslam, crop48-s6)."""
+    adapter, _, view = text.partition("@")
+    return output_name(adapter), view or FULL
+
+
+def check_claim(claim: dict, metrics: pd.DataFrame, *, protocol: str, pairs: list[str],
+                intervals: Intervals | None, labels: dict[str, str]) -> str:
+    """One line saying whether this run supports, contradicts or cannot tell a paper's claim.
+
+    ``claim`` holds ``text`` and ``source`` (quoted as they are), ``metric`` (a metric with an
+    interval) and ``expect``: comparisons ``"A > B"``, each side an adapter or ``adapter@view``.
+    Each comparison is a paired bootstrap test of the metric (mean over ``pairs``), Holm-corrected
+    over the claim's comparisons: the run *supports* the claim when every comparison is significant
+    in the expected direction, *contradicts* it when any is significant in the opposite direction,
+    and otherwise *cannot tell*.
+    """
+    metric = claim["metric"]
+    head = f"Claim ({claim['source']}): \u201c{claim['text']}\u201d"
+    if intervals is None:
+        return f"{head} Cannot tell: this report has no per-query outcomes to test it."
+    tests = []
+    for expectation in claim["expect"]:
+        left, right = (_side(part.strip()) for part in expectation.split(">"))
+        if not (intervals.has(protocol, pairs, *left) and intervals.has(protocol, pairs, *right)):
+            return f"{head} Cannot tell: {expectation} has no results in this run."
+        estimate_a, values_a = intervals.resampled(protocol, pairs, *left)
+        estimate_b, values_b = intervals.resampled(protocol, pairs, *right)
+        delta = estimate_a[metric] - estimate_b[metric]
+        tests.append((left, right, estimate_a[metric], estimate_b[metric], delta,
+                      paired_p_value(delta, values_a[metric] - values_b[metric])))
+    adjusted = holm([t[5] for t in tests])
+    alpha = intervals.settings.alpha
+    agrees = [delta > 0 and p < alpha for (*_, delta, _), p in zip(tests, adjusted)]
+    opposes = [delta < 0 and p < alpha for (*_, delta, _), p in zip(tests, adjusted)]
+    verdict = "supports" if all(agrees) else "contradicts" if any(opposes) else "cannot tell"
+
+    def name(side):
+        adapter, view = side
+        return labels.get(adapter, adapter) + ("" if view == FULL else f" ({view})")
+
+    details = "; ".join(
+        f"{name(left)} {a:.3f} vs {name(right)} {b:.3f}: expected higher, "
+        f"{'higher' if delta > 0 else 'lower' if delta < 0 else 'equal'} by {abs(delta):.3f}, p = {p:.3g} (Holm)"
+        for (left, right, a, b, delta, _), p in zip(tests, adjusted))
+    label = METRIC_LABELS.get(metric, metric)
+    if verdict == "supports":
+        sentence = f"This run SUPPORTS the claim: every comparison of {label} goes the claimed way at {alpha:g}."
+    elif verdict == "contradicts":
+        sentence = (f"This run CONTRADICTS the claim: at least one comparison of {label} goes significantly the "
+                    f"other way at {alpha:g}.")
+    else:
+        sentence = (f"This run CANNOT TELL: no comparison of {label} goes significantly against the claim, but "
+                    f"not every one goes significantly its way at {alpha:g}.")
+    return f"{head} {sentence} Protocol {protocol!r}, mean over its pairs: {details}."
+
+
+def _display(table: pd.DataFrame) -> pd.DataFrame:
+    """A table for the report: each figure with ``<label> lo``/``<label> hi`` columns shown as
+    ``0.836 [0.81, 0.86]``, other numbers to three decimals, NaN as n/a."""
+    shown = pd.DataFrame(index=table.index)
+    for column in table.columns:
+        if column.endswith(" lo") or column.endswith(" hi"):
+            continue
+        values = table[column]
+        if f"{column} lo" in table.columns:
+            shown[column] = [format_interval(v, lo, hi) for v, lo, hi in
+                             zip(values, table[f"{column} lo"], table[f"{column} hi"])]
+        elif pd.api.types.is_float_dtype(values):
+            shown[column] = ["n/a" if pd.isna(v) else f"{v:.3f}" for v in values]
+        else:
+            shown[column] = values
+    return shown
+
+
+def _per_view_table(metrics: pd.DataFrame, *, protocol: str, pairs: list[str], intervals: Intervals) -> pd.DataFrame:
+    """Recall@1 per adapter and view of the viewpoint test, with interval columns."""
+    table = crop_shift_table(metrics, protocol=protocol)
+    by_label = {label: adapter for adapter, label in
+                metrics[metrics["protocol"] == protocol][["adapter", "label"]].drop_duplicates().itertuples(index=False)}
+    out = {"adapter": table["adapter"]}
+    for view_name in [c for c in table.columns if c != "adapter"]:
+        out[view_name] = table[view_name]
+        bounds = [intervals.interval(protocol, pairs, by_label[label], view_name, "recall_at_1")
+                  for label in table["adapter"]]
+        out[f"{view_name} lo"] = [b[0] for b in bounds]
+        out[f"{view_name} hi"] = [b[1] for b in bounds]
+    return pd.DataFrame(out)
 
 
 def crop_shift_table(metrics: pd.DataFrame, *, protocol: str, metric: str = "recall_at_1") -> pd.DataFrame:
@@ -94,17 +287,53 @@ def crop_shift_table(metrics: pd.DataFrame, *, protocol: str, metric: str = "rec
     return table[order].reset_index().rename(columns={"label": "adapter"})
 
 
-def alternate_split_table(metrics: pd.DataFrame, *, protocol: str) -> pd.DataFrame:
-    """Percentage of correct matches per offset (rows adapters, columns offsets), full images."""
-    rows = metrics[(metrics["protocol"] == protocol) & (metrics["view"] == FULL)].copy()
-    rows["offset"] = rows["pair"].str.extract(r"-o(\d+of\d+)$")[0].str.replace("of", "/")
-    rows["correct %"] = 100 * rows["recall_at_1"]
-    table = rows.pivot_table(index="label", columns="offset", values="correct %", aggfunc="mean")
-    table = table[sorted(table.columns, key=Fraction)]
-    return table.reset_index().rename(columns={"label": "adapter"})
+def _per_pair_table(metrics: pd.DataFrame, *, protocol: str, view: str, metric: str, column_of,
+                    intervals: Intervals | None, percent: bool = True) -> pd.DataFrame:
+    """``metric`` (as a percentage) per adapter (rows) and pair (columns named ``column_of(pair)``),
+    with ``lo``/``hi`` columns from ``intervals``."""
+    rows = metrics[(metrics["protocol"] == protocol) & (metrics["view"] == view)]
+    scale = 100 if percent else 1
+    entries = []
+    for adapter in dict.fromkeys(rows["adapter"]):
+        mine = rows[rows["adapter"] == adapter]
+        entry = {"adapter": mine["label"].iloc[0]}
+        for pair in sorted(mine["pair"], key=column_of.sort_key):
+            column = column_of(pair)
+            entry[column] = scale * mine[mine["pair"] == pair][metric].mean()
+            if intervals is not None:
+                low, high = intervals.interval(protocol, [pair], adapter, view, metric)
+                entry[f"{column} lo"], entry[f"{column} hi"] = scale * low, scale * high
+        entries.append(entry)
+    return pd.DataFrame(entries)
 
 
-def experiment_table(metrics: pd.DataFrame, *, protocol: str, adapters: list[str]) -> pd.DataFrame:
+class _Offset:
+    """Column name of an alternate-split pair: its offset ``1/6``."""
+
+    def __call__(self, pair: str) -> str:
+        return pair.rsplit("-o", 1)[1].replace("of", "/")
+
+    def sort_key(self, pair: str) -> Fraction:
+        return Fraction(self(pair))
+
+
+class _Pair:
+    def __call__(self, pair: str) -> str:
+        return pair
+
+    def sort_key(self, pair: str) -> str:
+        return pair
+
+
+def alternate_split_table(metrics: pd.DataFrame, *, protocol: str, intervals: Intervals | None = None) -> pd.DataFrame:
+    """Percentage of queries correct by Garforth and Webb's criterion (top-1 within D = 2 of the same
+    k) per offset (rows adapters, columns offsets), full images."""
+    return _per_pair_table(metrics, protocol=protocol, view=FULL, metric="top1_within_2", column_of=_Offset(),
+                           intervals=intervals)
+
+
+def experiment_table(metrics: pd.DataFrame, *, protocol: str, adapters: list[str],
+                     intervals: Intervals | None = None) -> pd.DataFrame:
     """Main metrics (full images) and recall@1 per crop shift, mean over the protocol's pairs, in ``adapters`` order."""
     rows = metrics[metrics["protocol"] == protocol]
     entries = []
@@ -112,17 +341,15 @@ def experiment_table(metrics: pd.DataFrame, *, protocol: str, adapters: list[str
         mine = rows[rows["adapter"] == adapter]
         if mine[mine["view"] == FULL].empty:
             continue
-        summary = _adapter_summary(mine)
+        summary = _adapter_summary(mine, intervals=intervals, protocol=protocol, adapter=adapter)
         entries.append({"adapter": summary.pop("label"), **summary})
     return pd.DataFrame(entries)
 
 
-def lowry_andreasson_table(metrics: pd.DataFrame, *, protocol: str) -> pd.DataFrame:
-    """Percentage of queries whose top-1 match lies within 2 positions of a true match, crops offset by 40%."""
-    rows = metrics[(metrics["protocol"] == protocol) & (metrics["view"] == OFFSET40)].copy()
-    rows["correct %"] = 100 * rows["top1_within_2"]
-    table = rows.pivot_table(index="label", columns="pair", values="correct %", aggfunc="mean")
-    return table.reset_index().rename(columns={"label": "adapter"})
+def lowry_andreasson_table(metrics: pd.DataFrame, *, protocol: str, intervals: Intervals | None = None) -> pd.DataFrame:
+    """Percentage of queries whose top-1 match lies within 2 positions of *the* correct match, crops offset by 40%."""
+    return _per_pair_table(metrics, protocol=protocol, view=OFFSET40, metric="top1_within_2", column_of=_Pair(),
+                           intervals=intervals)
 
 
 def _pr_figure(curves: pd.DataFrame, *, protocol: str, path: Path, title: str,
@@ -223,9 +450,14 @@ def _protocol_text(bench: Benchmark, protocol: str) -> str:
     if spec["kind"] == "season_pairs":
         pairs = ", ".join(f"{db} (database) → {q} (query)" for db, q in bench.season_pairs(protocol))
         return f"Season pairs: {pairs}. Ground truth: {_describe_ground_truth(bench)}."
-    return (f"Alternate-frame split of the {spec['traversal']} traversal at {spec['fps']:g} fps: database = frames at "
-            f"k·step, query = frames at k·step + offset, step = {spec['step_s']:g} s, offsets as fractions of the "
-            f"step; a match is correct when it is the same k (±{spec.get('tolerance_frames', 0)}).")
+    rate = ("its native rate (every source frame, by source frame number)" if spec["fps"] == "native"
+            else f"{spec['fps']:g} fps (frames resampled by FFmpeg)")
+    step = f"{spec['step_frames']} frames" if "step_frames" in spec else f"{spec['step_s']:g} s"
+    return (f"Alternate-frame split of the {spec['traversal']} traversal at {rate}: database = frames at "
+            f"k·step, query = frames at k·step + offset, step = {step}, offsets as fractions of the "
+            f"step. Correct, by Garforth and Webb's criterion (N = 1, D = 2): the match lies within 2 database "
+            f"positions of the same k (±{spec.get('tolerance_frames', 0)} is the ground truth's tolerance for "
+            "the other metrics).")
 
 
 def _loop_section(bench: Benchmark, loops: pd.DataFrame) -> Section:
@@ -247,19 +479,56 @@ def _loop_section(bench: Benchmark, loops: pd.DataFrame) -> Section:
     return section
 
 
+def _truth_note(metrics: pd.DataFrame, *, protocol: str) -> str:
+    """How many queries had unknown truth and database frames no position, over the protocol's pairs."""
+    rows = metrics[(metrics["protocol"] == protocol) & (metrics["view"] == FULL)]
+    per_pair = rows.drop_duplicates("pair")
+    if "n_unknown" not in per_pair.columns:
+        return ""
+    unknown, known = int(per_pair["n_unknown"].sum()), int(per_pair["n_queries"].sum())
+    no_position = int(per_pair.get("n_db_without_position", pd.Series(dtype=float)).fillna(0).sum())
+    text = (f"Queries whose truth is unknown (no GPS position: inside a gap of the log): {unknown} of "
+            f"{unknown + known} over the pairs, left out of every metric.")
+    if no_position:
+        text += (f" Database frames without a position: {no_position} over the pairs, left out of the database "
+                 "(a match to a frame of unknown place could be neither right nor wrong).")
+    return text
+
+
+def _interval_note(settings: BootstrapSettings) -> str:
+    return (f"Figures in brackets are {settings.level:.0%} bootstrap intervals over places: {settings.resamples} "
+            f"resamples of blocks of {settings.block_length} consecutive queries (seed {settings.seed}), each pair "
+            "resampled on its own (docs/metrics.md).")
+
+
 def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame, *, provenance: dict,
                   out_dir: str | Path, loops: pd.DataFrame | None = None,
-                  extra_sections: list[Section] | None = None) -> None:
-    """Write ``report.md``, ``report.html``, the tables (CSV and Parquet) and figures into ``out_dir``."""
+                  extra_sections: list[Section] | None = None, queries: pd.DataFrame | None = None) -> None:
+    """Write ``report.md``, ``report.html``, the tables (CSV and Parquet) and figures into ``out_dir``.
+
+    With ``queries`` (the per-query outcomes) the figures get bootstrap intervals and the leaderboard
+    paired tests, with the benchmark's ``statistics`` settings.
+    """
     from placebench.pipeline import write_table
 
     out_dir = Path(out_dir)
     protocol = bench.ranked_protocol()
+    settings = BootstrapSettings(**bench.statistics)
+    intervals = Intervals(queries, settings=settings) if queries is not None else None
     labels = dict(zip(metrics["adapter"], metrics["label"]))
-    board, unranked = leaderboard(metrics, protocol=protocol, adapters=list(bench.adapter_outputs))
+    board, unranked = leaderboard(metrics, protocol=protocol, adapters=list(bench.adapter_outputs),
+                                  intervals=intervals)
     crops = crop_shift_table(metrics, protocol=protocol)
+    ranked_pairs = sorted(metrics[metrics["protocol"] == protocol]["pair"].unique())
+    comparisons = None
+    shown_board = board
+    if intervals is not None and not board.empty:
+        comparisons = paired_comparisons(board, intervals, protocol=protocol, pairs=ranked_pairs)
+        board = _with_next_rank(board, comparisons)
+        shown_board = board
     views_note = ("Viewpoint test: both sides cropped to 48x32 (database columns 8..55, 0-based), the query's crop "
                   "shifted right by 0, 1, 2, 4 and 6 pixels.")
+    interval_note = _interval_note(settings) if intervals is not None else ""
     sections = [
         Section("About this benchmark", f"{bench.description.strip()}\n\nDataset: {bench.dataset}. "
                 f"Frames: {bench.frames['width']}x{bench.frames['height']} grey at {bench.frames['fps']:g} fps. "
@@ -268,17 +537,40 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
             "Leaderboard",
             f"Protocol {protocol!r} ({_protocol_text(bench, protocol)}) Metrics are means over the pairs, on the full "
             "images; adapters are ranked by AUC-PR (step integration of the precision-recall curve swept over each "
-            "adapter's score). R@1 crop sS is recall@1 in the viewpoint test with shift S. An adapter without every "
-            "crop result is not ranked.",
-            table=board,
+            "adapter's score). R@N is recall@N: a true match among the N best-ranked database images. "
+            f"{SEQUENCE_NOTE} R@1 crop sS is recall@1 in the viewpoint test with shift S. An adapter without every "
+            f"crop result is not ranked. {interval_note}"
+            + (f" 'differs from next': whether the adapter's AUC-PR differs from the next-ranked one's at "
+               f"{settings.alpha:.0%} (paired bootstrap, Holm's correction over every pair of adapters; "
+               "see Paired comparisons)." if comparisons is not None else "")
+            + (f"\n\n{_truth_note(metrics, protocol=protocol)}" if _truth_note(metrics, protocol=protocol) else ""),
+            table=_display(shown_board) if not shown_board.empty else shown_board,
         ),
     ]
+    if comparisons is not None and len(comparisons):
+        shown = comparisons.copy()
+        shown["adapter"] = shown["adapter"].map(labels)
+        shown["other"] = shown["other"].map(labels)
+        shown["significant"] = shown["significant"].map({True: "yes", False: "no"})
+        shown = shown.rename(columns={"difference": "AUC-PR difference"})
+        sections.append(Section(
+            "Paired comparisons",
+            f"Every two ranked adapters on the same queries of {protocol!r}: the difference of their AUC-PR (full "
+            f"images, mean over the pairs), its two-sided p-value from the paired block bootstrap (the same "
+            f"resamples for both adapters), and the p-value after Holm's correction over all "
+            f"{len(comparisons)} comparisons; significant when that is below {settings.alpha:g}.",
+            table=shown,
+        ))
     if unranked:
         sections.append(Section("Not ranked", "These adapters lack viewpoint-test results and are not ranked.",
                                 notes=[f"{a}: missing {', '.join(v)}" for a, v in sorted(unranked.items())]))
     _crop_figure(crops, path=out_dir / "crop_shift.png", title=f"{bench.name}: viewpoint test ({protocol})")
-    sections.append(Section("Viewpoint test", f"Recall@1 per view, mean over the pairs of {protocol!r}. {views_note}",
-                            table=crops, figure="crop_shift.png",
+    crops_shown = crops
+    if intervals is not None:
+        crops_shown = _per_view_table(metrics, protocol=protocol, pairs=ranked_pairs, intervals=intervals)
+    sections.append(Section("Viewpoint test", f"Recall@1 per view, mean over the pairs of {protocol!r}. {views_note} "
+                            f"{interval_note}",
+                            table=_display(crops_shown), figure="crop_shift.png",
                             caption=f"Recall@1 against the query crop shift, {bench.title}, protocol {protocol}."))
     _pr_figure(curves, protocol=protocol, path=out_dir / "pr.png", title=f"{bench.name}: precision-recall ({protocol})")
     sections.append(Section("Precision-recall", "", figure="pr.png",
@@ -289,32 +581,43 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
         figure = f"experiment-{name}.png"
         _pr_figure(curves, protocol=protocol, path=out_dir / figure, adapters=adapters,
                    title=f"{bench.name}: {spec['title']}")
-        sections.append(Section(
+        section = Section(
             f"Experiment: {spec['title']}",
             f"{spec.get('description', '').strip()} Protocol {protocol!r}, means over its pairs; "
-            f"R@1 crop sS is recall@1 in the viewpoint test with shift S.",
-            table=experiment_table(metrics, protocol=protocol, adapters=adapters),
+            f"R@1 crop sS is recall@1 in the viewpoint test with shift S. {interval_note}",
+            table=_display(experiment_table(metrics, protocol=protocol, adapters=adapters, intervals=intervals)),
             figure=figure,
             caption=f"Precision against recall on the full images, {spec['title'].lower()}, {bench.title}.",
-        ))
+        )
+        if "claim" in spec:
+            section.notes.append(check_claim(spec["claim"], metrics, protocol=protocol, pairs=ranked_pairs,
+                                             intervals=intervals, labels=labels))
+        sections.append(section)
     sections.append(Section(
         "Lowry and Andreasson protocol",
-        "For each query the top-1 database image is correct when it lies within D = 2 positions of a true match; "
-        "database and query crops are offset from one another by 40% of the image width (the offset40 view). "
-        f"Percentage of queries with a true match that are correct, per pair of {protocol!r}.",
-        table=lowry_andreasson_table(metrics, protocol=protocol),
+        "For each query the top-1 database image is correct when it lies within D = 2 positions of *the* correct "
+        "match: the frame-synchronised counterpart, or for ground truth by position the database frame nearest the "
+        "query (Lowry and Andreasson's rule as quoted by Garforth and Webb 2020, §3.3.2). Database and query crops "
+        "are offset from one another by 40% of the image width (the offset40 view). Percentage of the queries that "
+        f"have a correct match that are correct, per pair of {protocol!r}. {interval_note}\n\n"
+        "These figures follow the strict rule. Earlier versions of this report counted a match within D of *any* "
+        "true match, which adds D to the ground truth's own tolerance (on Nordland, true matches ±1 position, an "
+        "effective D of 3) and gave higher percentages. Ground truth given as explicit pairs names no single correct "
+        "match, so the figure is n/a there.",
+        table=_display(lowry_andreasson_table(metrics, protocol=protocol, intervals=intervals)),
     ))
     for name, spec in bench.protocols.items():
         if spec["kind"] == "alternate_split":
-            table = alternate_split_table(metrics, protocol=name)
+            table = alternate_split_table(metrics, protocol=name, intervals=intervals)
             sections.append(Section(f"Protocol {name}: percentage correct per offset",
-                                    _protocol_text(bench, name), table=table))
+                                    f"{_protocol_text(bench, name)} {interval_note}", table=_display(table)))
             write_table(table, out_dir / f"{name}.parquet")
         else:
             rows = metrics[(metrics["protocol"] == name) & (metrics["view"] == FULL)]
-            table = rows[["pair", "label", *MAIN_METRICS, "extended_precision"]].rename(
-                columns={"label": "adapter", **METRIC_LABELS})
-            sections.append(Section(f"Protocol {name}: every pair", _protocol_text(bench, name), table=table))
+            columns = [c for c in ("pair", "label", *MAIN_METRICS, "extended_precision") if c in rows.columns]
+            table = rows[columns].rename(columns={"label": "adapter", **METRIC_LABELS})
+            sections.append(Section(f"Protocol {name}: every pair", _protocol_text(bench, name),
+                                    table=_display(table)))
     if loops is not None and not loops.empty:
         sections.append(_loop_section(bench, loops))
     sections.extend(extra_sections or [])
@@ -328,7 +631,10 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
     ))
     write_table(board, out_dir / "leaderboard.parquet")
     write_table(crops, out_dir / "crop_shift.parquet")
-    for stem, table in (("leaderboard", board), ("crop_shift", crops)):
+    tables = [("leaderboard", board), ("crop_shift", crops)]
+    if comparisons is not None:
+        tables.append(("comparisons", comparisons))
+    for stem, table in tables:
         with atomic_path(out_dir / f"{stem}.csv") as tmp:
             table.to_csv(tmp, index=False, float_format="%.6g")
     write_json(provenance, out_dir / "provenance.json")

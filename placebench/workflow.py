@@ -48,13 +48,14 @@ def adapter_label(spec: str) -> str:
     return display_label(spec)
 
 
-def collect_tables(metrics: list[str], curves: list[str], *, out) -> None:
-    """The benchmark's metrics and curves tables, each as Parquet and CSV."""
+def collect_tables(metrics: list[str], curves: list[str], queries: list[str], *, out) -> None:
+    """The benchmark's metrics and curves tables, each as Parquet and CSV, and its per-query outcomes (Parquet)."""
     collect(metrics, out_parquet=out.metrics, out_csv=out.metrics_csv)
     collect(curves, out_parquet=out.curves, out_csv=out.curves_csv)
+    collect(queries, out_parquet=out.queries)
 
 
-def make_report(bench: Benchmark, *, metrics: str, curves: str, frames: list[str], out_dir: str | Path,
+def make_report(bench: Benchmark, *, metrics: str, curves: str, queries: str, frames: list[str], out_dir: str | Path,
                 loops: list[str] = (), route_logs: dict[str, str] | None = None) -> None:
     """Render the benchmark's report with its provenance."""
     from placebench.report import render_report
@@ -91,4 +92,4 @@ def make_report(bench: Benchmark, *, metrics: str, curves: str, frames: list[str
             provenance["inputs"][str(path)] = sha256_file(path)
     loop_table = pd.concat([pd.read_parquet(p) for p in loops], ignore_index=True) if loops else None
     render_report(bench, pd.read_parquet(metrics), pd.read_parquet(curves), provenance=provenance, out_dir=out_dir,
-                  loops=loop_table, extra_sections=extra)
+                  loops=loop_table, extra_sections=extra, queries=pd.read_parquet(queries))

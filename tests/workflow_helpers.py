@@ -25,7 +25,7 @@ TINY_BENCHMARK = {
     "ground_truth": {"kind": "position", "radius_m": 15, "max_gap_s": 3},
     "protocols": {
         "seasons": {"kind": "season_pairs", "ranked": True, "pairs": [["summer", "winter"], ["summer", "dusk"]]},
-        "alternate": {"kind": "alternate_split", "traversal": "summer", "fps": 12, "step_s": 3,
+        "alternate": {"kind": "alternate_split", "traversal": "summer", "fps": "native", "step_s": 3,
                       "offsets": ["1/3", "2/3"]},
     },
     "adapters": ["seqslam", "sad"],

@@ -79,14 +79,27 @@ properties:
         - properties:
             kind: {const: alternate_split}
             traversal: {type: string}
-            fps: {type: number, exclusiveMinimum: 0}
-            step_s: {type: number, exclusiveMinimum: 0}
+            fps:
+              description: >
+                `native`: every source frame, split by source frame number (Garforth and Webb's
+                split); a number: frames resampled to that rate by FFmpeg, split by position
+              oneOf:
+                - {type: number, exclusiveMinimum: 0}
+                - {const: native}
+            step_s:
+              type: number
+              exclusiveMinimum: 0
+              description: the step in seconds; it must be a whole number of frames at the rate
+            step_frames: {type: integer, minimum: 2, description: the step in frames}
             offsets:
               type: array
               minItems: 1
               items: {type: string, pattern: "^[0-9]+/[0-9]+$"}
             tolerance_frames: {type: integer, minimum: 0}
-          required: [kind, traversal, fps, step_s, offsets]
+          required: [kind, traversal, fps, offsets]
+          oneOf:
+            - required: [step_s]
+            - required: [step_frames]
           additionalProperties: false
   adapters:
     type: array
@@ -104,6 +117,34 @@ properties:
         title: {type: string}
         description: {type: string}
         adapters: {type: array, minItems: 1, items: {type: string}}
+        claim:
+          description: >
+            the paper's claim this experiment tests; the report says whether the run supports it,
+            contradicts it or cannot tell (paired bootstrap tests of `metric`, Holm-corrected)
+          type: object
+          additionalProperties: false
+          required: [text, source, metric, expect]
+          properties:
+            text: {type: string, description: the claim, quoted}
+            source: {type: string, description: "where it is made, e.g. Sünderhauf et al. 2013, §C"}
+            metric: {enum: [auc_pr, recall_at_1, recall_at_5, recall_at_10, recall_at_20, top1_within_2]}
+            expect:
+              type: array
+              minItems: 1
+              items:
+                type: string
+                pattern: "^[^ >]+ > [^ >]+$"
+                description: "A > B: A's metric is higher; A and B are adapters, or adapter@view"
+  statistics:
+    description: the bootstrap intervals and paired tests of the report (docs/metrics.md)
+    type: object
+    additionalProperties: false
+    properties:
+      block_length: {type: integer, minimum: 1, default: 20, description: consecutive queries per resampled block}
+      resamples: {type: integer, minimum: 1, default: 1000}
+      seed: {type: integer, minimum: 0, default: 2013}
+      level: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95}
+      alpha: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.05}
   route_map:
     description: GPS logs drawn on one map in the report (with a table of their defects)
     type: object

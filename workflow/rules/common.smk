@@ -48,7 +48,7 @@ wildcard_constraints:
         + [output_name(a) for b in BENCHMARKS.values() if b.loop_closure for a in b.loop_closure["adapters"]]
     ),
     traversal=_alternatives(t for b in BENCHMARKS.values() for t in b.traversals),
-    rate=r"[0-9.]+fps",
+    rate=r"[0-9.]+fps|native",
     view=_alternatives(VIEWS),
     sequence=_alternatives(s for b in BENCHMARKS.values() for s in b.loop_sequences()),
 
@@ -121,6 +121,10 @@ def curve_parts(wildcards):
     return benchmark_parts(wildcards, "curves")
 
 
+def query_parts(wildcards):
+    return benchmark_parts(wildcards, "queries")
+
+
 def case_runs(wildcards):
     """One entry per matches file of a case: every adapter of the benchmark on every view."""
     bench = BENCHMARKS[wildcards.benchmark]
@@ -151,6 +155,7 @@ def report_inputs(wildcards):
     return {
         "metrics": f"results/tables/{bench.name}/metrics.parquet",
         "curves": f"results/tables/{bench.name}/curves.parquet",
+        "queries": f"results/tables/{bench.name}/queries.parquet",
         "frames": frames,
         "loops": loop_targets(bench),
         "route_logs": list(route_logs(bench).values()),

@@ -19,6 +19,6 @@ rule report:
     log:
         "logs/reports/{benchmark}.log",
     run:
-        make_report(BENCHMARKS[wildcards.benchmark], metrics=input.metrics, curves=input.curves,
+        make_report(BENCHMARKS[wildcards.benchmark], metrics=input.metrics, curves=input.curves, queries=input.queries,
                     frames=input.frames, loops=input.loops, route_logs=params.route_logs,
                     out_dir=Path(output.md).parent)
