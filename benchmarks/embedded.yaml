@@ -34,6 +34,14 @@ experiments:
       Does a more tolerant image difference (HOG) under the sequence search recover what SAD loses
       when the view shifts?
     adapters: [seqslam, sad, hog, seq(sad), seq(hog)]
+    claim:
+      text: >-
+        The core of SeqSLAM, namely the search for matching sequences is in principle unaffected
+        by this effect. Thus it is absolutely worthwhile to combine image difference metrics that
+        are invariant to reasonable viewpoint changes with the core of SeqSLAM
+      source: Sünderhauf, Neubert and Protzel 2013, §D
+      metric: recall_at_1
+      expect: ["seq(hog)@crop48-s4 > seqslam@crop48-s4", "seq(hog)@crop48-s6 > seqslam@crop48-s6"]
 loop_closure:
   sequences: [[summer], [summer, winter]]
   adapters: [sad, hog]

@@ -23,6 +23,7 @@ import yaml
 from placebench.adapters import DistanceAdapter
 from placebench.errors import InputError
 from placebench.registry import UnknownAdapterError, make_adapter, output_name
+from placebench.views import VIEWS
 
 
 def _schema() -> dict:
@@ -249,9 +250,13 @@ def _check_references(bench: Benchmark) -> None:
     if len(set(names)) != len(names):
         raise InputError(path, "adapters lists the same adapter twice")
     for experiment, spec in bench.experiments.items():
-        compared = [side.strip().partition("@")[0] for text in spec.get("claim", {}).get("expect", [])
-                    for side in text.split(">")]
-        unlisted = [a for a in [*spec["adapters"], *compared] if output_name(a) not in names]
+        sides = [side.strip().partition("@") for text in spec.get("claim", {}).get("expect", [])
+                 for side in text.split(">")]
+        unknown_views = [view for _, _, view in sides if view and view not in VIEWS]
+        if unknown_views:
+            raise InputError(path, f"experiment {experiment!r}: its claim names unknown view(s) "
+                                   f"{', '.join(unknown_views)}; views: {', '.join(VIEWS)}")
+        unlisted = [a for a in [*spec["adapters"], *(adapter for adapter, _, _ in sides)] if output_name(a) not in names]
         if unlisted:
             raise InputError(path, f"experiment {experiment!r} names adapters not in the benchmark's adapters: "
                                    f"{', '.join(unlisted)}")
