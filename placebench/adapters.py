@@ -79,6 +79,9 @@ class Matcher(abc.ABC):
     variants: ClassVar[dict[str, dict[str, Any]]]
     #: Human-readable label for reports.
     label: ClassVar[str]
+    #: The smallest images, (width, height) in pixels, the method can match. A view of a case with
+    #: smaller images (a viewpoint-test crop) is not run for it, and the adapter is not ranked.
+    min_size: ClassVar[tuple[int, int]] = (1, 1)
 
     def __init__(self, params: Any = None, /, **overrides: Any) -> None:
         base = params if params is not None else self.Params()
@@ -103,6 +106,14 @@ class Matcher(abc.ABC):
     def describe(self) -> dict[str, Any]:
         """Parameters as a plain dict, for provenance."""
         return dataclasses.asdict(self.params)
+
+    def cannot_match(self, width: int, height: int) -> str | None:
+        """Why the method cannot match images of ``width`` x ``height`` pixels; None if it can."""
+        min_width, min_height = self.min_size
+        if width < min_width or height < min_height:
+            return (f"{self.label} needs images of at least {min_width}x{min_height} pixels, "
+                    f"got {width}x{height}")
+        return None
 
 
 class DistanceAdapter(Matcher):

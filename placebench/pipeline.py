@@ -231,27 +231,40 @@ def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: 
     them (a case of one tile) the tiles are computed here. Without ``plan`` the adapter's
     ``match()`` runs on the whole case.
     """
-    from placebench.tiles import match_case, read_case_plan, read_tile_plan
+    from placebench.tiles import match_case, read_case_plan, read_tile_plan, view_not_possible
 
     adapter = make_adapter(adapter_spec)
     names = list(views)
+    db_table, query_table = read_frame_table(db), read_frame_table(query)
+    impossible = {name: reason for name in names
+                  if (reason := view_not_possible(adapter, *apply_view(db_table.images[:1], query_table.images[:1],
+                                                                       name)))}
     if plan is not None and tiles:
         tile_plan = read_tile_plan(plan)
         if len(tiles) != len(tile_plan.tiles):
             raise InputError(plan, f"plans {len(tile_plan.tiles)} tiles, {len(tiles)} tile files given")
         found = match_case(adapter, None, None, plan=tile_plan, views=names,
-                           tiles=dict(zip(tile_plan.tiles, tiles)))
+                           tiles=dict(zip(tile_plan.tiles, tiles)), skip=list(impossible))
+    elif plan is not None:
+        tile_plan = read_case_plan(plan, db=db, n_db=len(db_table), query=query, n_query=len(query_table))
+        found = match_case(adapter, db_table.images, query_table.images, plan=tile_plan, views=names,
+                           skip=list(impossible))
     else:
-        db_table, query_table = read_frame_table(db), read_frame_table(query)
-        if plan is not None:
-            tile_plan = read_case_plan(plan, db=db, n_db=len(db_table), query=query, n_query=len(query_table))
-            found = match_case(adapter, db_table.images, query_table.images, plan=tile_plan, views=names)
-        else:
-            found = {name: adapter.match(*apply_view(db_table.images, query_table.images, name)) for name in names}
+        found = {name: adapter.match(*apply_view(db_table.images, query_table.images, name))
+                 for name in names if name not in impossible}
     for view_name, out in views.items():
-        write_matches(found[view_name], out, metadata={
-            "adapter": adapter_spec, "label": display_label(adapter_spec), "parameters": adapter.describe(),
-            "view": view_name})
+        meta = {"adapter": adapter_spec, "label": display_label(adapter_spec), "parameters": adapter.describe(),
+                "view": view_name}
+        if view_name in impossible:
+            # not run: an empty matches file that says why; evaluation leaves the view out
+            empty = Matches(np.zeros(0, np.int64), np.zeros(0, np.float64))
+            write_matches(empty, out, metadata={**meta, NOT_RUN: impossible[view_name]})
+        else:
+            write_matches(found[view_name], out, metadata=meta)
+
+
+#: Metadata key of a matches file for a view the adapter cannot match: the reason.
+NOT_RUN = "not_run"
 
 
 #: The matches file's column holding a single-image adapter's ranking (list of int64 per query).
@@ -299,6 +312,8 @@ def evaluate(gt: str | Path, *, runs: list[dict], labels: dict[str, str], out_me
     truth = read_ground_truth(gt)
     rows, curves, per_query = [], [], []
     for run in runs:
+        if read_table_metadata(run["path"]).get(NOT_RUN):
+            continue
         found = read_matches(run["path"])
         if len(found) != truth.n_query:
             raise InputError(run["path"], f"has {len(found)} queries, the ground truth {gt} has {truth.n_query}")
@@ -311,9 +326,9 @@ def evaluate(gt: str | Path, *, runs: list[dict], labels: dict[str, str], out_me
                                     "recall": curve.recall}))
         per_query.append(outcomes_frame(result, keys=keys))
     write_table(pd.DataFrame(rows), out_metrics, metadata={"ground_truth": truth.kind, "tolerance": truth.tolerance})
-    write_table(pd.concat(curves, ignore_index=True), out_curves)
+    write_table(pd.concat(curves, ignore_index=True) if curves else pd.DataFrame(), out_curves)
     if out_queries is not None:
-        write_table(pd.concat(per_query, ignore_index=True), out_queries)
+        write_table(pd.concat(per_query, ignore_index=True) if per_query else pd.DataFrame(), out_queries)
 
 
 OUTCOME_COLUMNS = ("known", "positive", "matched", "score", "correct", "has_reference", "within_d", "first_true_rank")

@@ -209,12 +209,12 @@ def check_claim(claim: dict, metrics: pd.DataFrame, *, protocol: str, pairs: lis
     metric = claim["metric"]
     head = f"Claim ({claim['source']}): \u201c{claim['text']}\u201d"
     if intervals is None:
-        return f"{head} Cannot tell: this report has no per-query outcomes to test it."
+        return f"{head} This run CANNOT TELL: the report has no per-query outcomes to test it with."
     tests = []
     for expectation in claim["expect"]:
         left, right = (_side(part.strip()) for part in expectation.split(">"))
         if not (intervals.has(protocol, pairs, *left) and intervals.has(protocol, pairs, *right)):
-            return f"{head} Cannot tell: {expectation} has no results in this run."
+            return f"{head} This run CANNOT TELL: {expectation} has no results in it."
         estimate_a, values_a = intervals.resampled(protocol, pairs, *left)
         estimate_b, values_b = intervals.resampled(protocol, pairs, *right)
         delta = estimate_a[metric] - estimate_b[metric]

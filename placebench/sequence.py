@@ -70,6 +70,9 @@ class SequenceMatcher(Matcher):
         self.name = f"seq({inner.name})"
         self.label = f"seq({inner.label})"
 
+    def cannot_match(self, width: int, height: int) -> str | None:
+        return self.inner.cannot_match(width, height)
+
     def match(self, db: np.ndarray, query: np.ndarray) -> Matches:
         check_sequence_params(self.params)
         return run_sequence_search(self.inner.distance_matrix(db, query), self.params)

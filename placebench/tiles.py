@@ -206,8 +206,16 @@ def compute_tile(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, plan: T
     out = np.empty((len(views), b - a, d - c), np.float32)
     for k, name in enumerate(views):
         db_view, query_view = apply_view(db[a:b], query[c:d], name)
+        if view_not_possible(adapter, db_view, query_view):
+            out[k] = np.nan  # never read: the view is not run for this adapter
+            continue
         out[k] = tiling.distances(db_view, query_view, n_db=plan.n_db)
     return out
+
+
+def view_not_possible(adapter: Matcher, db: np.ndarray, query: np.ndarray) -> str | None:
+    """Why ``adapter`` cannot match the images of a view (shapes (N, H, W)); None if it can."""
+    return adapter.cannot_match(db.shape[2], db.shape[1]) or adapter.cannot_match(query.shape[2], query.shape[1])
 
 
 def write_tile(tile: np.ndarray, path: str | Path) -> None:
@@ -360,7 +368,8 @@ def _enhanced_minimum(grid: TileGrid, *, view: int, R: int) -> float:
 
 
 def match_case(adapter: Matcher, db: np.ndarray | None, query: np.ndarray | None, *, plan: TilePlan,
-               views: Sequence[str], tiles: Mapping[tuple[int, int], str | Path] | None = None) -> dict[str, Matches]:
+               views: Sequence[str], tiles: Mapping[tuple[int, int], str | Path] | None = None,
+               skip: Sequence[str] = ()) -> dict[str, Matches]:
     """Matches of a tiled adapter for every view, from tile files or from tiles computed here.
 
     Parameters
@@ -368,17 +377,18 @@ def match_case(adapter: Matcher, db: np.ndarray | None, query: np.ndarray | None
     db, query : ndarray of uint8, shapes (n_db, H, W) and (n_query, H, W); only read when
         ``tiles`` is None (every tile is then computed in memory).
     tiles : (row block, column block) -> tile file, for every tile of ``plan``.
+    skip : views not to match (the adapter cannot match their images).
 
     Returns
     -------
-    view name -> Matches with ``plan.n_query`` entries.
+    view name -> Matches with ``plan.n_query`` entries, for every view not skipped.
     """
     if tiles is None:
         arrays = {(r, c): compute_tile(adapter, db, query, plan=plan, row=r, col=c, views=views) for r, c in plan.tiles}
         grid = TileGrid(plan, arrays)
     else:
         grid = TileGrid.from_files(plan, tiles, views=len(views))
-    return {name: match_tiles(adapter, grid, view=k) for k, name in enumerate(views)}
+    return {name: match_tiles(adapter, grid, view=k) for k, name in enumerate(views) if name not in skip}
 
 
 def run_tile(adapter_spec: str, *, db: str | Path, query: str | Path, plan: str | Path, row: int, col: int,

@@ -126,3 +126,24 @@ def test_intervals_are_seeded_and_shared_by_adapters():
     other = resampled({"seasons/a-b": found}, {"r1": partial(metrics.recall_at_n_of, n=1)},
                       settings=BootstrapSettings(resamples=100, seed=12))
     assert not np.array_equal(first[1]["r1"], other[1]["r1"])
+
+
+def test_claim_verdicts():
+    from placebench.report import check_claim
+
+    good, bad = run(0.9, seed=1), run(0.3, seed=2)
+    table, queries = tables({"good": good, "bad": bad, "twin": good})
+    intervals = Intervals(queries, settings=BootstrapSettings(resamples=300))
+
+    def verdict(*expect):
+        claim = {"text": "good beats bad", "source": "a paper, §1", "metric": "recall_at_1", "expect": list(expect)}
+        return check_claim(claim, table, protocol="seasons", pairs=["a-b"], intervals=intervals, labels={})
+
+    assert "SUPPORTS" in verdict("good > bad")
+    assert "CONTRADICTS" in verdict("bad > good")
+    assert "CANNOT TELL" in verdict("good > twin")
+    # one comparison against the claim decides, whatever the others say
+    assert "CONTRADICTS" in verdict("good > bad", "bad > twin")
+    assert verdict("good > bad").startswith("Claim (a paper, §1): \u201cgood beats bad\u201d")
+    assert "CANNOT TELL" in check_claim({"text": "t", "source": "s", "metric": "recall_at_1", "expect": ["good > bad"]},
+                                        table, protocol="seasons", pairs=["a-b"], intervals=None, labels={})
