@@ -23,11 +23,21 @@ def tiny_run(tmp_path_factory) -> Path:
 def test_report_ranks_adapters_with_real_numbers(tiny_run):
     board = pd.read_csv(tiny_run / "reports/tiny/leaderboard.csv")
     assert set(board["adapter"]) == {"seqslam", "sad"}
-    assert list(board["rank"]) == [1, 2]
-    assert board["AUC-PR"].between(0, 1).all()
     crops = [c for c in board.columns if c.startswith("R@1 crop")]
     assert len(crops) == 5
     metrics = pd.read_csv(tiny_run / "results/tables/tiny/metrics.csv")
+    # the ranking is the order of the mean AUC-PR over the ranked protocol's pairs, full images
+    ranked = metrics[(metrics["protocol"] == "seasons") & (metrics["view"] == "full")]
+    mean_auc = ranked.groupby("adapter")["auc_pr"].mean().sort_values(ascending=False)
+    assert mean_auc.iloc[0] != mean_auc.iloc[1]
+    assert list(board.sort_values("rank")["adapter"]) == list(mean_auc.index)
+    assert board.set_index("adapter")["AUC-PR"].to_dict() == pytest.approx(mean_auc.to_dict(), abs=1e-5)
+    for name in ("AUC-PR", "R@1"):
+        assert ((board[f"{name} lo"] <= board[name] + 1e-9) & (board[name] <= board[f"{name} hi"] + 1e-9)).all()
+    # recall@N from the single-image ranking; a sequence method ranks nothing beyond its match
+    by_adapter = board.set_index("adapter")
+    assert by_adapter.loc["sad", "R@1"] <= by_adapter.loc["sad", "R@5"] <= by_adapter.loc["sad", "R@20"]
+    assert pd.isna(by_adapter.loc["seqslam", "R@5"])
     assert set(metrics["view"]) == {"full", "crop48-s0", "crop48-s1", "crop48-s2", "crop48-s4", "crop48-s6",
                                     "offset40"}
     seasons = metrics[(metrics["protocol"] == "seasons") & (metrics["view"] == "full")]
@@ -36,8 +46,12 @@ def test_report_ranks_adapters_with_real_numbers(tiny_run):
     alternate = metrics[metrics["protocol"] == "alternate"]
     assert set(alternate["pair"]) == {"summer-o1of3", "summer-o2of3"}
     report = (tiny_run / "reports/tiny/report.md").read_text()
-    for heading in ("## Leaderboard", "## Viewpoint test", "## Precision-recall", "## Loop closure", "## Provenance"):
+    for heading in ("## Leaderboard", "## Paired comparisons", "## Viewpoint test", "## Precision-recall",
+                    "## Loop closure", "## Provenance"):
         assert heading in report
+    per_pair = ranked.drop_duplicates("pair")
+    unknown, known = int(per_pair["n_unknown"].sum()), int(per_pair["n_queries"].sum())
+    assert f"{unknown} of {unknown + known} over the pairs, left out of every metric" in report
     html = (tiny_run / "reports/tiny/report.html").read_text()
     assert "<table" in html and "crop_shift.png" in html
 
