@@ -26,8 +26,8 @@ def real_run(tmp_path_factory, request):
     root = tmp_path_factory.mktemp("real")
     (root / "benchmarks").mkdir()
     nordland = yaml.safe_load((REPO / "benchmarks/nordland-64x32.yaml").read_text())
-    nordland["adapters"] = ["seqslam", "sad", "seq(hog)", "seqslam-no-contrast"]
-    nordland["experiments"] = {"ablation": {"title": "Ablation (reduced)", "adapters": ["seqslam", "seqslam-no-contrast"]}}
+    nordland["adapters"] = ["seqslam", "sad", "seq(hog)", "seqslam-no-contrast", "seqslam-no-patchnorm"]
+    nordland["experiments"] = {"ablation": nordland["experiments"]["ablation"]}
     nordland["loop_closure"] = {"sequences": [["summer", "winter"]], "adapters": ["sad"], "exclusion_frames": 60}
     (root / "benchmarks/nordland.yaml").write_text(yaml.safe_dump(nordland, sort_keys=False))
     for name in ("corridor", "gopro-clip"):
@@ -68,10 +68,35 @@ def test_reports_of_every_real_benchmark(real_run):
         report = (real_run / f"reports/{name}/report.md").read_text()
         assert "## Leaderboard" in report and "## Provenance" in report
     nordland = (real_run / "reports/nordland-64x32/report.md").read_text()
-    assert "## Route map" in nordland and "## Experiment: Ablation (reduced)" in nordland
+    assert "## Route map" in nordland
     corridor = pd.read_csv(real_run / "results/tables/corridor/metrics.csv")
     full = corridor[corridor["view"] == "full"].set_index("adapter")
     # 111 reference images, about 5 true ones per query: chance is about 0.05
     assert (full["recall_at_1"] > 0.3).all(), full["recall_at_1"]
+    assert full["top1_within_2"].isna().all()  # explicit pairs name no single correct match
     gopro = pd.read_csv(real_run / "results/tables/gopro-clip/metrics.csv")
     assert set(gopro["pair"]) == {f"clip-o{k}" for k in ("1of6", "1of3", "1of2", "2of3", "5of6")}
+    # 4 or 3 database frames 90 source frames apart (tests/test_alternate_split.py)
+    assert set(gopro["n_queries"]) == {3, 4} and gopro["top1_within_2"].notna().all()
+
+
+def test_ablation_contradicts_the_paper_on_summer_winter(real_run):
+    # Sünderhauf et al. 2013, §C: disabling patch normalisation should hurt most; on this subset,
+    # without it recall@1 rises (the original OpenSeqSLAM gives the same, 0.705 match accuracy)
+    metrics = pd.read_csv(real_run / "results/tables/nordland-64x32/metrics.csv")
+    full = metrics[(metrics["view"] == "full") & (metrics["pair"] == "summer-winter")].set_index("adapter")
+    assert full.loc["seqslam-no-patchnorm", "recall_at_1"] > full.loc["seqslam", "recall_at_1"]
+    assert full.loc["seqslam-no-patchnorm", "match_accuracy"] == pytest.approx(0.705, abs=0.0006)
+    report = (real_run / "reports/nordland-64x32/report.md").read_text()
+    section = report.split("## Experiment: Ablation of contrast enhancement and patch normalisation", 1)[1]
+    section = section.split("\n## ", 1)[0]
+    assert "Claim (Sünderhauf, Neubert and Protzel 2013, §C" in section
+    assert "This run CONTRADICTS the claim" in section
+
+
+def test_lowry_figures_follow_the_strict_rule(real_run):
+    metrics = pd.read_csv(real_run / "results/tables/nordland-64x32/metrics.csv")
+    offset = metrics[(metrics["view"] == "offset40") & (metrics["pair"] == "summer-winter")].set_index("adapter")
+    assert offset["top1_within_2"].between(0, 1).all()
+    report = (real_run / "reports/nordland-64x32/report.md").read_text()
+    assert "These figures follow the strict rule" in report
