@@ -235,30 +235,35 @@ def check_claim(claim: dict, metrics: pd.DataFrame, *, protocol: str, pairs: lis
         f"{'higher' if delta > 0 else 'lower' if delta < 0 else 'equal'} by {abs(delta):.3f}, p = {p:.3g} (Holm)"
         for (left, right, a, b, delta, _), p in zip(tests, adjusted))
     label = METRIC_LABELS.get(metric, metric)
+    against = [f"{name(left)} is not above {name(right)} but below it by {abs(delta):.3f} (p = {p:.3g})"
+               for (left, right, _, _, delta, _), p, no in zip(tests, adjusted, opposes) if no]
     if verdict == "supports":
         sentence = f"This run SUPPORTS the claim: every comparison of {label} goes the claimed way at {alpha:g}."
     elif verdict == "contradicts":
         sentence = (f"This run CONTRADICTS the claim: at least one comparison of {label} goes significantly the "
-                    f"other way at {alpha:g}.")
+                    f"other way at {alpha:g}: {'; '.join(against)}.")
     else:
         sentence = (f"This run CANNOT TELL: no comparison of {label} goes significantly against the claim, but "
                     f"not every one goes significantly its way at {alpha:g}.")
     return f"{head} {sentence} Protocol {protocol!r}, mean over its pairs: {details}."
 
 
-def _display(table: pd.DataFrame) -> pd.DataFrame:
+def _display(table: pd.DataFrame, *, percent: bool = False) -> pd.DataFrame:
     """A table for the report: each figure with ``<label> lo``/``<label> hi`` columns shown as
-    ``0.836 [0.81, 0.86]``, other numbers to three decimals, NaN as n/a."""
+    ``0.836 [0.81, 0.86]`` (percentages: ``83.6 [81.2, 86.0]``), p-values to three significant
+    digits, other numbers to three decimals, NaN as n/a."""
     shown = pd.DataFrame(index=table.index)
+    digits = (1, 1) if percent else (3, 2)
     for column in table.columns:
         if column.endswith(" lo") or column.endswith(" hi"):
             continue
         values = table[column]
         if f"{column} lo" in table.columns:
-            shown[column] = [format_interval(v, lo, hi) for v, lo, hi in
+            shown[column] = [format_interval(v, lo, hi, digits=digits[0], interval_digits=digits[1]) for v, lo, hi in
                              zip(values, table[f"{column} lo"], table[f"{column} hi"])]
         elif pd.api.types.is_float_dtype(values):
-            shown[column] = ["n/a" if pd.isna(v) else f"{v:.3f}" for v in values]
+            form = "{:.3g}" if column.startswith("p") else f"{{:.{digits[0]}f}}"
+            shown[column] = ["n/a" if pd.isna(v) else form.format(v) for v in values]
         else:
             shown[column] = values
     return shown
@@ -455,9 +460,8 @@ def _protocol_text(bench: Benchmark, protocol: str) -> str:
     step = f"{spec['step_frames']} frames" if "step_frames" in spec else f"{spec['step_s']:g} s"
     return (f"Alternate-frame split of the {spec['traversal']} traversal at {rate}: database = frames at "
             f"k·step, query = frames at k·step + offset, step = {step}, offsets as fractions of the "
-            f"step. Correct, by Garforth and Webb's criterion (N = 1, D = 2): the match lies within 2 database "
-            f"positions of the same k (±{spec.get('tolerance_frames', 0)} is the ground truth's tolerance for "
-            "the other metrics).")
+            "step. Correct, by Garforth and Webb's criterion (N = 1, D = 2): the match lies within 2 database "
+            "positions of the query's own k.")
 
 
 def _loop_section(bench: Benchmark, loops: pd.DataFrame) -> Section:
@@ -604,13 +608,14 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
         "true match, which adds D to the ground truth's own tolerance (on Nordland, true matches ±1 position, an "
         "effective D of 3) and gave higher percentages. Ground truth given as explicit pairs names no single correct "
         "match, so the figure is n/a there.",
-        table=_display(lowry_andreasson_table(metrics, protocol=protocol, intervals=intervals)),
+        table=_display(lowry_andreasson_table(metrics, protocol=protocol, intervals=intervals), percent=True),
     ))
     for name, spec in bench.protocols.items():
         if spec["kind"] == "alternate_split":
             table = alternate_split_table(metrics, protocol=name, intervals=intervals)
             sections.append(Section(f"Protocol {name}: percentage correct per offset",
-                                    f"{_protocol_text(bench, name)} {interval_note}", table=_display(table)))
+                                    f"{_protocol_text(bench, name)} {interval_note}",
+                                    table=_display(table, percent=True)))
             write_table(table, out_dir / f"{name}.parquet")
         else:
             rows = metrics[(metrics["protocol"] == name) & (metrics["view"] == FULL)]

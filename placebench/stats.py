@@ -145,11 +145,13 @@ def holm(p_values: Sequence[float]) -> np.ndarray:
     return adjusted
 
 
-def format_interval(value: float, low: float, high: float) -> str:
-    """``0.836 [0.81, 0.86]``: the figure to 3 decimals, its interval to 2, rounded outwards so that
-    the printed interval always contains the computed one (``n/a`` for NaN)."""
+def format_interval(value: float, low: float, high: float, *, digits: int = 3, interval_digits: int = 2) -> str:
+    """``0.836 [0.81, 0.86]``: the figure to ``digits`` decimals, its interval to ``interval_digits``,
+    rounded outwards so that the printed interval always contains the computed one (``n/a`` for NaN)."""
     if value is None or math.isnan(value):
         return "n/a"
     if math.isnan(low) or math.isnan(high):
-        return f"{value:.3f}"
-    return f"{value:.3f} [{math.floor(low * 100 + 1e-9) / 100:.2f}, {math.ceil(high * 100 - 1e-9) / 100:.2f}]"
+        return f"{value:.{digits}f}"
+    scale = 10 ** interval_digits
+    low, high = math.floor(low * scale + 1e-9) / scale, math.ceil(high * scale - 1e-9) / scale
+    return f"{value:.{digits}f} [{low:.{interval_digits}f}, {high:.{interval_digits}f}]"
