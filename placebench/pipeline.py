@@ -300,16 +300,24 @@ def read_matches(path: str | Path) -> Matches:
 
 
 def evaluate(gt: str | Path, *, runs: list[dict], labels: dict[str, str], out_metrics: str | Path,
-             out_curves: str | Path, out_queries: str | Path | None = None) -> None:
+             out_curves: str | Path, out_queries: str | Path | None = None, query: str | Path | None = None) -> None:
     """Metrics of every adapter and view on one case, their PR curves and (``out_queries``) the
     per-query outcomes that the report's intervals and paired tests resample.
 
     ``runs`` lists one dict per matches file: ``adapter``, ``label``, ``view`` and ``path``;
-    ``labels`` (benchmark, protocol, pair) are copied into every row.
+    ``labels`` (benchmark, protocol, pair) are copied into every row. With ``query`` (the case's
+    query frames) the per-query outcomes also hold each query's conditions (:mod:`placebench.conditions`).
     """
+    from placebench.conditions import query_conditions
     from placebench.groundtruth import read_ground_truth
 
     truth = read_ground_truth(gt)
+    conditions = {}
+    if query is not None:
+        images = read_frame_table(query).images
+        if len(images) != truth.n_query:
+            raise InputError(query, f"has {len(images)} frames, the ground truth {gt} has {truth.n_query} queries")
+        conditions = query_conditions(images)
     rows, curves, per_query = [], [], []
     for run in runs:
         if read_table_metadata(run["path"]).get(NOT_RUN):
@@ -324,7 +332,7 @@ def evaluate(gt: str | Path, *, runs: list[dict], labels: dict[str, str], out_me
         curve = metrics.pr_curve_of(result)
         curves.append(pd.DataFrame({**keys, "threshold": curve.threshold, "precision": curve.precision,
                                     "recall": curve.recall}))
-        per_query.append(outcomes_frame(result, keys=keys))
+        per_query.append(outcomes_frame(result, keys=keys).assign(**conditions))
     write_table(pd.DataFrame(rows), out_metrics, metadata={"ground_truth": truth.kind, "tolerance": truth.tolerance})
     write_table(pd.concat(curves, ignore_index=True) if curves else pd.DataFrame(), out_curves)
     if out_queries is not None:

@@ -248,6 +248,44 @@ def check_claim(claim: dict, metrics: pd.DataFrame, *, protocol: str, pairs: lis
     return f"{head} {sentence} Protocol {protocol!r}, mean over its pairs: {details}."
 
 
+def condition_tables(queries: pd.DataFrame, *, protocol: str, adapters: list[str],
+                     labels: dict[str, str]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Recall@1 on the full images by query condition and by segment of the route, queries of the
+    protocol's pairs pooled (known positive queries only).
+
+    Returns
+    -------
+    (one row per adapter: R@1 over all, near-black, stationary and the other queries, with their
+    counts in the column names; one row per adapter, one column per segment)
+    """
+    from placebench.conditions import SEGMENTS
+
+    rows = queries[(queries["protocol"] == protocol) & (queries["view"] == FULL)
+                   & queries["known"].astype(bool) & queries["positive"].astype(bool)]
+    first = rows[rows["adapter"] == adapters[0]] if adapters else rows.iloc[:0]
+    subsets = {"all": lambda r: r["correct"] == r["correct"],
+               "near-black": lambda r: r["near_black"].astype(bool),
+               "stationary": lambda r: r["stationary"].astype(bool),
+               "other": lambda r: ~(r["near_black"].astype(bool) | r["stationary"].astype(bool))}
+    names = {key: f"R@1 {key} (n = {int(pick(first).sum())})" for key, pick in subsets.items()}
+    by_condition, by_segment = [], []
+    for adapter in adapters:
+        mine = rows[rows["adapter"] == adapter]
+        if mine.empty:
+            continue
+        entry = {"adapter": labels.get(adapter, adapter)}
+        for key, pick in subsets.items():
+            chosen = mine[pick(mine)]
+            entry[names[key]] = chosen["correct"].mean() if len(chosen) else float("nan")
+        by_condition.append(entry)
+        segment = {"adapter": labels.get(adapter, adapter)}
+        for k in range(SEGMENTS):
+            chosen = mine[mine["segment"] == k]
+            segment[f"{k + 1}"] = chosen["correct"].mean() if len(chosen) else float("nan")
+        by_segment.append(segment)
+    return pd.DataFrame(by_condition), pd.DataFrame(by_segment)
+
+
 def _display(table: pd.DataFrame, *, percent: bool = False) -> pd.DataFrame:
     """A table for the report: each figure with ``<label> lo``/``<label> hi`` columns shown as
     ``0.836 [0.81, 0.86]`` (percentages: ``83.6 [81.2, 86.0]``), p-values to three significant
@@ -565,6 +603,23 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
             f"{len(comparisons)} comparisons; significant when that is below {settings.alpha:g}.",
             table=shown,
         ))
+    if queries is not None and {"near_black", "stationary", "segment"} <= set(queries.columns):
+        from placebench.conditions import NEAR_BLACK_MEAN, SEGMENTS, STATIONARY_DIFFERENCE
+
+        by_condition, by_segment = condition_tables(queries, protocol=protocol,
+                                                    adapters=list(bench.adapter_outputs), labels=labels)
+        sections.append(Section(
+            "Where methods fail",
+            f"Recall@1 on the full images of {protocol!r}, the queries of its pairs pooled, by condition of the query "
+            f"frame: near-black (mean grey level below {NEAR_BLACK_MEAN:g} of 255: tunnels, night, a fade from "
+            f"black), stationary (within {STATIONARY_DIFFERENCE:g} grey levels, mean absolute difference, of the "
+            "previous or the next query frame: the camera stood still, as at a station stop, and many frames show "
+            "the same view), and the other queries; n counts the queries with a true match in each. Then recall@1 "
+            f"per segment of the route: the queries of each pair cut into {SEGMENTS} runs of equal length, in "
+            "their order. These breakdowns have no intervals; subsets can be small.",
+            table=_display(by_condition),
+        ))
+        sections.append(Section("Where methods fail: along the route", "", table=_display(by_segment)))
     if unranked:
         sections.append(Section("Not ranked", "These adapters lack viewpoint-test results and are not ranked.",
                                 notes=[f"{a}: missing {', '.join(v)}" for a, v in sorted(unranked.items())]))

@@ -46,8 +46,8 @@ def test_report_ranks_adapters_with_real_numbers(tiny_run):
     alternate = metrics[metrics["protocol"] == "alternate"]
     assert set(alternate["pair"]) == {"summer-o1of3", "summer-o2of3"}
     report = (tiny_run / "reports/tiny/report.md").read_text()
-    for heading in ("## Leaderboard", "## Paired comparisons", "## Viewpoint test", "## Precision-recall",
-                    "## Loop closure", "## Provenance"):
+    for heading in ("## Leaderboard", "## Paired comparisons", "## Where methods fail", "## Viewpoint test",
+                    "## Precision-recall", "## Loop closure", "## Provenance"):
         assert heading in report
     per_pair = ranked.drop_duplicates("pair")
     unknown, known = int(per_pair["n_unknown"].sum()), int(per_pair["n_queries"].sum())

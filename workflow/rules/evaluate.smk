@@ -4,6 +4,7 @@
 rule evaluate:
     input:
         gt="results/cases/{benchmark}/{protocol}/{pair}/gt.parquet",
+        query="results/cases/{benchmark}/{protocol}/{pair}/query.parquet",
         matches=case_matches,
     output:
         metrics="results/metrics/{benchmark}/{protocol}/{pair}.metrics.parquet",
@@ -20,7 +21,7 @@ rule evaluate:
         "logs/metrics/{benchmark}/{protocol}/{pair}.log",
     run:
         evaluate(input.gt, runs=params.runs, labels=params.labels, out_metrics=output.metrics,
-                 out_curves=output.curves, out_queries=output.queries)
+                 out_curves=output.curves, out_queries=output.queries, query=input.query)
 
 
 rule collect_metrics:
