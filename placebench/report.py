@@ -563,11 +563,9 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
     crops = crop_shift_table(metrics, protocol=protocol)
     ranked_pairs = sorted(metrics[metrics["protocol"] == protocol]["pair"].unique())
     comparisons = None
-    shown_board = board
     if intervals is not None and not board.empty:
         comparisons = paired_comparisons(board, intervals, protocol=protocol, pairs=ranked_pairs)
         board = _with_next_rank(board, comparisons)
-        shown_board = board
     views_note = ("Viewpoint test: both sides cropped to 48x32 (database columns 8..55, 0-based), the query's crop "
                   "shifted right by 0, 1, 2, 4 and 6 pixels.")
     interval_note = _interval_note(settings) if intervals is not None else ""
@@ -586,7 +584,7 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
                f"{settings.alpha:.0%} (paired bootstrap, Holm's correction over every pair of adapters; "
                "see Paired comparisons)." if comparisons is not None else "")
             + (f"\n\n{_truth_note(metrics, protocol=protocol)}" if _truth_note(metrics, protocol=protocol) else ""),
-            table=_display(shown_board) if not shown_board.empty else shown_board,
+            table=_display(board) if not board.empty else board,
         ),
     ]
     if comparisons is not None and len(comparisons):
