@@ -681,7 +681,8 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
     sections.extend(extra_sections or [])
     sections.append(Section(
         "Provenance",
-        f"git commit {provenance['git_commit']}; benchmark definition {bench.source}.",
+        f"git commit {provenance['git_commit']}; benchmark definition {bench.source}; bootstrap and paired tests "
+        f"{json.dumps(provenance.get('statistics', {}), sort_keys=True)}.",
         notes=[f"adapter {labels.get(a, a)}: {json.dumps(p, sort_keys=True)}" for a, p in
                sorted(provenance["adapters"].items())]
         + [f"input {name}: sha256 {digest}" for name, digest in sorted(provenance["inputs"].items())]

@@ -3,6 +3,7 @@ the collected tables and the report with its provenance."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pandas as pd
@@ -12,6 +13,7 @@ from placebench.frametable import read_frame_table, sha256_file
 from placebench.pipeline import collect, frame_positions, video_clock
 from placebench.provenance import git_commit, package_versions
 from placebench.registry import display_label, make_adapter, output_name
+from placebench.stats import BootstrapSettings
 
 
 def dataset_available(bench: Benchmark, data: dict[str, str | None], *, generated: dict[str, str]) -> str | None:
@@ -73,6 +75,7 @@ def make_report(bench: Benchmark, *, metrics: str, curves: str, queries: str, fr
         "frames": bench.frames,
         "ground_truth": bench.ground_truth,
         "protocols": bench.protocols,
+        "statistics": dataclasses.asdict(BootstrapSettings(**bench.statistics)),
         "inputs": inputs,
         "packages": package_versions(),
         "git_commit": git_commit(),
