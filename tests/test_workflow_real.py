@@ -9,6 +9,7 @@ full images and on every crop shift.
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -97,6 +98,13 @@ def test_ablation_contradicts_the_paper_on_summer_winter(real_run):
 def test_lowry_figures_follow_the_strict_rule(real_run):
     metrics = pd.read_csv(real_run / "results/tables/nordland-64x32/metrics.csv")
     offset = metrics[(metrics["view"] == "offset40") & (metrics["pair"] == "summer-winter")].set_index("adapter")
-    assert offset["top1_within_2"].between(0, 1).all()
+    matches = pd.read_parquet(real_run / "results/matches/nordland-64x32/seasons/summer-winter/seqslam/offset40.parquet")
+    # both seasons hold the same 1,788 frames: query q's correct match is database position q, its
+    # true matches q - 1 .. q + 1; within D = 2 of the correct match, not of any true match (D + 1)
+    matched = matches["matched_db_index"].to_numpy()
+    gap = np.abs(matched - np.arange(len(matched)))
+    strict, loose = np.mean((matched >= 0) & (gap <= 2)), np.mean((matched >= 0) & (gap <= 3))
+    assert offset.loc["seqslam", "top1_within_2"] == pytest.approx(strict, abs=1e-6)
+    assert strict < loose
     report = (real_run / "reports/nordland-64x32/report.md").read_text()
     assert "These figures follow the strict rule" in report
