@@ -62,7 +62,10 @@ def check_matches(adapter: Matcher, db: np.ndarray, query: np.ndarray) -> Matche
             raise AssertionError(str(exc)) from None
         assert distances.dtype == np.float32, f"distance matrix must be float32, got {distances.dtype}"
         assert np.array_equal(db, db_copy) and np.array_equal(query, query_copy), "adapter modified its input images"
-    found = adapter.match(db, query)
+    try:
+        found = adapter.match(db, query)
+    except Exception as exc:  # the kit reports what went wrong, whatever the adapter raised
+        raise AssertionError(f"match() raised {type(exc).__name__}: {exc}") from exc
     assert np.array_equal(db, db_copy) and np.array_equal(query, query_copy), "adapter modified its input images"
     try:
         check_matches_form(found, n_db=len(db), n_query=len(query))

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
-from placebench.adapters import DistanceAdapter, Matches, Matcher, nearest_matches
+from placebench.adapters import RANKING_DEPTH, DistanceAdapter, Matches, Matcher, nearest_matches
 from placebench.atomic import atomic_path, write_json
 from placebench.errors import InputError
 from placebench.seqslam.search import SequenceParams
@@ -214,13 +214,21 @@ def compute_tile(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, plan: T
     out = np.empty((len(views), b - a, d - c), np.float32)
     db_block, query_block = read_only(db[a:b]), read_only(query[c:d])
     for k, name in enumerate(views):
+        db_view, query_view = apply_view(db_block, query_block, name)
+        if view_not_possible(adapter, db_view, query_view):
+            out[k] = np.nan  # never read: the view is not run for this adapter
+            continue
         with guard(label or adapter.name, case=case, view=name):
-            db_view, query_view = apply_view(db_block, query_block, name)
             distances = check_distance_matrix(tiling.distances(db_view, query_view, n_db=plan.n_db),
                                               n_db=b - a, n_query=d - c)
             check_reproducible(partial(tiling.distances, n_db=plan.n_db), db_view, query_view, distances)
             out[k] = distances
     return out
+
+
+def view_not_possible(adapter: Matcher, db: np.ndarray, query: np.ndarray) -> str | None:
+    """Why ``adapter`` cannot match the images of a view (shapes (N, H, W)); None if it can."""
+    return adapter.cannot_match(db.shape[2], db.shape[1]) or adapter.cannot_match(query.shape[2], query.shape[1])
 
 
 def write_tile(tile: np.ndarray, path: str | Path) -> None:
@@ -306,10 +314,11 @@ def _nearest_matches(grid: TileGrid, *, view: int) -> Matches:
     score = np.full(plan.n_query, np.nan)
     if plan.n_db == 0:
         return Matches(matched, score)
+    ranking = np.full((plan.n_query, min(RANKING_DEPTH, plan.n_db)), -1, np.int64)
     for c, d in plan.columns:
         found = nearest_matches(grid.block(view, rows=(0, plan.n_db), columns=(c, d)))
-        matched[c:d], score[c:d] = found.matched_db_index, found.score
-    return Matches(matched, score)
+        matched[c:d], score[c:d], ranking[c:d] = found.matched_db_index, found.score, found.ranking
+    return Matches(matched, score, ranking=ranking)
 
 
 def _sequence_matches(grid: TileGrid, *, view: int, params: SequenceParams) -> Matches:
@@ -373,7 +382,7 @@ def _enhanced_minimum(grid: TileGrid, *, view: int, R: int) -> float:
 
 def match_case(adapter: Matcher, db: np.ndarray | None, query: np.ndarray | None, *, plan: TilePlan,
                views: Sequence[str], tiles: Mapping[tuple[int, int], str | Path] | None = None,
-               label: str | None = None, case: str | None = None) -> dict[str, Matches]:
+               skip: Sequence[str] = (), label: str | None = None, case: str | None = None) -> dict[str, Matches]:
     """Matches of a tiled adapter for every view, from tile files or from tiles computed here.
 
     Parameters
@@ -381,11 +390,12 @@ def match_case(adapter: Matcher, db: np.ndarray | None, query: np.ndarray | None
     db, query : ndarray of uint8, shapes (n_db, H, W) and (n_query, H, W); only read when
         ``tiles`` is None (every tile is then computed in memory).
     tiles : (row block, column block) -> tile file, for every tile of ``plan``.
+    skip : views not to match (the adapter cannot match their images).
     label, case : name the adapter and the case in an :class:`~placebench.validation.AdapterError`.
 
     Returns
     -------
-    view name -> Matches with ``plan.n_query`` entries.
+    view name -> Matches with ``plan.n_query`` entries, for every view not skipped.
     """
     if tiles is None:
         arrays = {(r, c): compute_tile(adapter, db, query, plan=plan, row=r, col=c, views=views, label=label,
@@ -394,7 +404,7 @@ def match_case(adapter: Matcher, db: np.ndarray | None, query: np.ndarray | None
         grid = TileGrid(plan, arrays)
     else:
         grid = TileGrid.from_files(plan, tiles, views=len(views))
-    return {name: match_tiles(adapter, grid, view=k) for k, name in enumerate(views)}
+    return {name: match_tiles(adapter, grid, view=k) for k, name in enumerate(views) if name not in skip}
 
 
 def run_tile(adapter_spec: str, *, db: str | Path, query: str | Path, plan: str | Path, row: int, col: int,

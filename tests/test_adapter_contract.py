@@ -114,7 +114,7 @@ class _NoDefault(_WrongLength):
         (_Reversed, "of the matches right"),
         (_NegativeInfinity, "non-finite distances"),
         (_Strings, "<U4 values, expected float32"),
-        (_NaNScore, "matched queries have a non-finite score"),
+        (_NaNScore, "matched queries must have a finite score"),
     ],
 )
 def test_kit_rejects_broken_adapters(cls, message):
