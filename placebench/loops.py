@@ -15,10 +15,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from placebench.figures import plt
 import numpy as np  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
 

@@ -10,15 +10,13 @@ neighbouring ranks a paired test (:mod:`placebench.stats`).
 from __future__ import annotations
 
 import html
+import re
 from fractions import Fraction
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from placebench.figures import plt
 import pandas as pd  # noqa: E402
 
 from placebench import metrics  # noqa: E402
@@ -437,17 +435,39 @@ def _save(fig, path: Path) -> None:
     plt.close(fig)
 
 
+#: Characters that Markdown (and the math extensions of common renderers) would interpret.
+_MARKDOWN_SPECIAL = re.compile(r"([\\`*_{}\[\]#|$])")
+
+
+def markdown_escape(text: object) -> str:
+    """``text`` as literal Markdown: HTML-significant characters as entities (no raw HTML gets
+    through), Markdown's own with a backslash, line breaks as spaces inside table cells."""
+    escaped = html.escape(str(text), quote=False)
+    return _MARKDOWN_SPECIAL.sub(r"\\\1", escaped)
+
+
+def _markdown_table(table: pd.DataFrame) -> str:
+    cells = table.copy()
+    for column in cells.columns:
+        if cells[column].dtype == object or pd.api.types.is_string_dtype(cells[column]):
+            cells[column] = [markdown_escape(v).replace("\n", " ") if isinstance(v, str) else v
+                             for v in cells[column]]
+    cells.columns = [markdown_escape(c) for c in cells.columns]
+    return cells.to_markdown(index=False, floatfmt=".3f")
+
+
 def _markdown(title: str, sections: list[Section]) -> str:
-    lines = [f"# {title}", ""]
+    lines = [f"# {markdown_escape(title)}", ""]
     for section in sections:
-        lines += [f"## {section.heading}", ""]
+        lines += [f"## {markdown_escape(section.heading)}", ""]
         if section.text:
-            lines += [section.text, ""]
+            lines += ["\n\n".join(markdown_escape(p) for p in section.text.split("\n\n")), ""]
         if section.table is not None:
-            lines += [section.table.to_markdown(index=False, floatfmt=".3f"), ""]
+            lines += [_markdown_table(section.table), ""]
         if section.figure:
-            lines += [f"![{section.caption}]({section.figure})", "", f"*{section.caption}*", ""]
-        lines += [f"- {note}" for note in section.notes] + ([""] if section.notes else [])
+            caption = markdown_escape(section.caption)
+            lines += [f"![{caption}]({section.figure})", "", f"*{caption}*", ""]
+        lines += [f"- {markdown_escape(note)}" for note in section.notes] + ([""] if section.notes else [])
     return "\n".join(lines)
 
 

@@ -5,10 +5,7 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from placebench.figures import plt
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 

@@ -39,3 +39,25 @@ def test_crop_shift_table_orders_views():
     crops = crop_shift_table(table, protocol="seasons")
     assert list(crops.columns) == ["adapter", FULL, *CROP_VIEWS]
     assert crops.loc[0, "crop48-s1"] == pytest.approx(0.6 / 3)
+
+
+def test_markdown_shows_user_text_as_text():
+    from placebench.report import Section, _markdown
+
+    hostile = "<script>alert(1)</script> | *bold* [link](http://x) $5 and $10"
+    table = pd.DataFrame({"adapter": [hostile], "R@1": [0.5]})
+    page = _markdown(f"report: {hostile}", [Section(hostile, hostile, table=table, notes=[hostile])])
+    assert "<script>" not in page and "&lt;script&gt;alert(1)&lt;/script&gt;" in page
+    assert "\\|" in page and "\\*bold\\*" in page and "\\[link\\](http://x)" in page and "\\$5" in page
+    table_lines = [line for line in page.splitlines() if line.startswith("|")]
+    assert all(line.count("|") - line.count("\\|") == 3 for line in table_lines), table_lines
+
+
+def test_figure_labels_are_never_parsed_as_math(tmp_path):
+    from placebench.report import _crop_figure
+
+    # with math text on, "$\undefined$" makes the figure fail to draw ("Unknown symbol")
+    table = pd.DataFrame([{"adapter": r"costs $\undefined$ per frame", FULL: 0.5,
+                           **{view: 0.4 for view in CROP_VIEWS}}])
+    _crop_figure(table, path=tmp_path / "crop.png", title=r"$\alsoundefined$")
+    assert (tmp_path / "crop.png").stat().st_size > 0
