@@ -100,8 +100,18 @@ def read_corridor_npy(path: str | Path, *, n_db: int, n_query: int) -> GroundTru
     return _pairs_to_gt(queries, dbs, n_db=n_db, n_query=n_query, source=path, kind="pairs")
 
 
-def read_pairs_file(path: str | Path, *, fmt: str, n_db: int, n_query: int) -> GroundTruth:
-    """Dispatch on the definition's ``format``: ``csv`` or ``corridor-npy``."""
+def read_pairs_file(path: str | Path, *, fmt: str, n_db: int, n_query: int,
+                    out_of_range: str = "refuse") -> GroundTruth:
+    """Dispatch on the definition's ``format``: ``csv``, ``corridor-npy``, ``vpr-bench`` (its
+    ``out_of_range`` option: ``refuse`` or ``clip``) or ``vpr-tutorial`` (the hard set, ``GThard``)."""
+    if fmt == "vpr-bench":
+        from placebench.readers.vprbench import read_vprbench_npy
+
+        return read_vprbench_npy(path, n_db=n_db, n_query=n_query, out_of_range=out_of_range)
+    if fmt == "vpr-tutorial":
+        from placebench.readers.tutorial import read_tutorial_npz
+
+        return read_tutorial_npz(path, n_db=n_db, n_query=n_query).hard
     readers = {"csv": read_pairs_csv, "corridor-npy": read_corridor_npy}
     return readers[fmt](path, n_db=n_db, n_query=n_query)
 

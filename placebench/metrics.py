@@ -61,6 +61,9 @@ class Outcomes:
     first_true_rank : int64, 1-based rank of the first true match in the adapter's ranking, 0
         where none of the ranking's ``depth`` candidates is a true match.
     depth : int, candidates ranked per query (1 for an adapter that makes one match per query).
+    soft_only : bool or None, the match is in the soft ground truth but not the hard one: neither
+        correct nor a false positive, it is left out of precision and match accuracy (None: no
+        soft ground truth was given).
     """
 
     known: np.ndarray
@@ -72,6 +75,7 @@ class Outcomes:
     within_d: np.ndarray
     first_true_rank: np.ndarray
     depth: int
+    soft_only: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.known)
@@ -79,14 +83,22 @@ class Outcomes:
     def take(self, queries: np.ndarray) -> "Outcomes":
         """The outcomes of ``queries`` (int positions, repeats allowed), in that order."""
         fields = ("known", "positive", "matched", "score", "correct", "has_reference", "within_d", "first_true_rank")
-        return Outcomes(**{name: getattr(self, name)[queries] for name in fields}, depth=self.depth)
+        soft_only = None if self.soft_only is None else self.soft_only[queries]
+        return Outcomes(**{name: getattr(self, name)[queries] for name in fields}, depth=self.depth,
+                        soft_only=soft_only)
+
+    def judged(self) -> np.ndarray:
+        """bool (m,): the query is known and its match, if any, is not soft-only (so it counts as
+        correct or wrong)."""
+        return self.known if self.soft_only is None else self.known & ~self.soft_only
 
 
-def outcomes(matches: Matches, gt: GroundTruth, *, d: int = WITHIN_D) -> Outcomes:
+def outcomes(matches: Matches, gt: GroundTruth, *, d: int = WITHIN_D, soft: GroundTruth | None = None) -> Outcomes:
     """Per-query outcomes of ``matches`` against ``gt``.
 
     The ranking is ``matches.ranking`` where the adapter gives one (a single-image adapter's
-    nearest database frames), else the match alone (depth 1).
+    nearest database frames), else the match alone (depth 1). ``soft`` (a superset of ``gt``'s
+    pairs, e.g. the VPR tutorial's ``GTsoft``) marks the matches that are in it but not in ``gt``.
     """
     if len(matches) != gt.n_query:
         raise ValueError(f"{len(matches)} matches for {gt.n_query} queries")
@@ -99,6 +111,13 @@ def outcomes(matches: Matches, gt: GroundTruth, *, d: int = WITHIN_D) -> Outcome
     first = np.where(hits.any(axis=1), np.argmax(hits, axis=1) + 1, 0).astype(np.int64)
     reference = gt.reference_db
     near = (np.abs(matched_index - reference) <= d) & (matched_index >= 0) & (reference >= 0)
+    soft_only = None
+    if soft is not None:
+        if (soft.n_db, soft.n_query) != (gt.n_db, gt.n_query):
+            raise ValueError(f"soft ground truth is {soft.n_db} x {soft.n_query}, hard is {gt.n_db} x {gt.n_query}")
+        if not soft.is_correct(gt.query_pos, gt.db_pos).all():
+            raise ValueError("soft ground truth must hold every pair of the hard ground truth")
+        soft_only = np.asarray(soft.is_correct(queries, matched_index), dtype=bool) & ~correct
     return Outcomes(
         known=gt.known(),
         positive=gt.has_true_match(),
@@ -109,6 +128,7 @@ def outcomes(matches: Matches, gt: GroundTruth, *, d: int = WITHIN_D) -> Outcome
         within_d=near,
         first_true_rank=first,
         depth=int(ranking.shape[1]),
+        soft_only=soft_only,
     )
 
 
@@ -119,10 +139,11 @@ def pr_curve_of(found: Outcomes) -> PRCurve:
     """Precision-recall curve from sweeping a threshold over the match scores of known queries.
 
     Precision = correct accepted / accepted; recall = correct accepted / positive queries.
-    Queries with equal scores are accepted together (one point per distinct score).
+    Queries with equal scores are accepted together (one point per distinct score). A soft-only
+    match is never accepted: neither a true nor a false positive.
     """
     n_positive = int(np.count_nonzero(found.positive & found.known))
-    scored = found.matched & found.known
+    scored = found.matched & found.judged()
     scores = found.score[scored]
     hits = found.correct[scored]
     order = np.argsort(scores, kind="stable")
@@ -185,8 +206,8 @@ def recall_at_n_of(found: Outcomes, *, n: int) -> float:
 
 
 def match_accuracy_of(found: Outcomes) -> float:
-    """Correct matches / matched known queries (the OpenSeqSLAM yardstick)."""
-    matched = int(np.count_nonzero(found.matched & found.known))
+    """Correct matches / matched known queries (the OpenSeqSLAM yardstick); soft-only matches are left out."""
+    matched = int(np.count_nonzero(found.matched & found.judged()))
     return float(np.count_nonzero(found.correct & found.known) / matched) if matched else 0.0
 
 
@@ -274,9 +295,9 @@ def top1_within_d(matches: Matches, gt: GroundTruth, *, d: int = WITHIN_D) -> fl
     return within_d_of(outcomes(matches, gt, d=d))
 
 
-def summarise(matches: Matches, gt: GroundTruth) -> dict[str, float]:
-    """Every scalar metric of one run, by name."""
-    return summarise_outcomes(outcomes(matches, gt))
+def summarise(matches: Matches, gt: GroundTruth, *, soft: GroundTruth | None = None) -> dict[str, float]:
+    """Every scalar metric of one run, by name (``soft``: see :func:`outcomes`)."""
+    return summarise_outcomes(outcomes(matches, gt, soft=soft))
 
 
 def summarise_outcomes(found: Outcomes) -> dict[str, float]:

@@ -181,7 +181,8 @@ def _pair_ground_truth(bench, db, query, *, db_positions, query_positions, gt_fi
     if spec["kind"] == "pairs":
         from placebench.gtfiles import read_pairs_file
 
-        return db, read_pairs_file(gt_file, fmt=spec.get("format", "csv"), n_db=len(db), n_query=len(query))
+        return db, read_pairs_file(gt_file, fmt=spec.get("format", "csv"), n_db=len(db), n_query=len(query),
+                                   out_of_range=spec.get("out_of_range", "refuse"))
     from placebench.gps import local_xy
 
     db_pos = pd.read_parquet(db_positions)

@@ -56,8 +56,15 @@ properties:
       kind: {enum: [position, frame_sync, pairs]}
       file: {type: string, description: "pairs: ground-truth file, relative to the dataset folder"}
       format:
-        enum: [csv, corridor-npy]
-        description: "pairs: `csv` (query_index,db_index rows) or the Corridor dataset's pickled array"
+        enum: [csv, corridor-npy, vpr-bench, vpr-tutorial]
+        description: >
+          pairs: `csv` (query_index,db_index rows), the Corridor dataset's pickled array, VPR-Bench's
+          ground_truth_new.npy or the VPR tutorial's GT.npz (its GThard set)
+      out_of_range:
+        enum: [refuse, clip]
+        description: >
+          vpr-bench: a reference index outside the database is refused (default) or dropped with a
+          counted warning
       radius_m: {type: number, exclusiveMinimum: 0}
       max_gap_s: {type: number, exclusiveMinimum: 0, default: 3}
       tolerance_frames: {type: integer, minimum: 0}

@@ -1,0 +1,80 @@
+"""UTM-named images, as the deep geo-localisation benchmarks store them: ``database/`` and
+``queries/`` folders of images named ``@UTM_east@UTM_north@UTM_zone_number@UTM_zone_letter@...@.jpg``
+(the fields after the fourth are free). Positives lie within 25 m by default.
+
+Images are taken in file-name order. Every image of a set must name the same UTM zone: distances
+across zones are not Euclidean in metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from placebench.errors import InputError
+from placebench.groundtruth import GroundTruth, by_position
+from placebench.images import image_files
+
+#: Positives of the deep geo-localisation benchmarks: within this many metres.
+RADIUS_M = 25.0
+
+
+@dataclass(frozen=True)
+class UtmSet:
+    """A UTM-named image set.
+
+    Attributes
+    ----------
+    db_files, query_files : the images of ``database/`` and ``queries/``, in file-name order.
+    db_xy, query_xy : float64 (n, 2), UTM (east, north) metres of each image.
+    zone : the UTM zone, e.g. ``"10S"``.
+    hard, soft : ground truth within ``radius_m`` and within ``soft_radius_m`` (the same when no
+        soft radius is given).
+    """
+
+    db_files: tuple[Path, ...]
+    query_files: tuple[Path, ...]
+    db_xy: np.ndarray
+    query_xy: np.ndarray
+    zone: str
+    hard: GroundTruth
+    soft: GroundTruth
+
+
+def utm_of_name(path: str | Path) -> tuple[float, float, str]:
+    """(east, north, zone) from an image name ``@east@north@zone_number@zone_letter@...``."""
+    path = Path(path)
+    fields = path.name.split("@")
+    if len(fields) < 5 or fields[0] != "":
+        raise InputError(path, "name is not @UTM_east@UTM_north@UTM_zone_number@UTM_zone_letter@...")
+    try:
+        east, north = float(fields[1]), float(fields[2])
+    except ValueError as exc:
+        raise InputError(path, f"UTM east/north {fields[1]!r}, {fields[2]!r} are not numbers") from exc
+    if not (np.isfinite(east) and np.isfinite(north)):
+        raise InputError(path, "UTM east/north must be finite numbers")
+    return east, north, f"{fields[3]}{fields[4]}"
+
+
+def _folder(folder: Path) -> tuple[list[Path], np.ndarray, set[str]]:
+    files = image_files(folder, order="name")
+    parsed = [utm_of_name(f) for f in files]
+    return files, np.array([(e, n) for e, n, _ in parsed], dtype=np.float64), {z for _, _, z in parsed}
+
+
+def read_utm_set(root: str | Path, *, radius_m: float = RADIUS_M, soft_radius_m: float | None = None) -> UtmSet:
+    """Read ``root/database`` and ``root/queries``; positives within ``radius_m`` metres (inclusive)
+    and, for the soft set, within ``soft_radius_m`` (at least ``radius_m``; default: ``radius_m``)."""
+    root = Path(root)
+    soft_radius_m = radius_m if soft_radius_m is None else soft_radius_m
+    if soft_radius_m < radius_m:
+        raise ValueError(f"soft_radius_m {soft_radius_m} is smaller than radius_m {radius_m}")
+    db_files, db_xy, db_zones = _folder(root / "database")
+    query_files, query_xy, query_zones = _folder(root / "queries")
+    zones = db_zones | query_zones
+    if len(zones) != 1:
+        raise InputError(root, f"images name several UTM zones ({', '.join(sorted(zones))}); use one zone")
+    return UtmSet(tuple(db_files), tuple(query_files), db_xy, query_xy, zones.pop(),
+                  by_position(db_xy, query_xy, radius_m=radius_m), by_position(db_xy, query_xy, radius_m=soft_radius_m))
