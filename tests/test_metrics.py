@@ -179,3 +179,32 @@ def test_recall_at_n_of_a_sequence_method_is_r_at_1_only():
     summary = metrics.summarise(matches([0, 0], [0.1, 0.2]), gt)
     assert summary["recall_at_1"] == 0.5
     assert all(np.isnan(summary[f"recall_at_{n}"]) for n in (5, 10, 20))
+
+
+def test_soft_only_match_is_neither_correct_nor_a_false_positive():
+    # Four queries, hard truth q -> {q}, soft truth q -> {q-1, q, q+1}. Matches by score:
+    # q0 -> 0 (hard: correct), q1 -> 2 (soft only), q2 -> 0 (wrong even softly), q3 -> 3 (correct).
+    hard = gt_from({q: [q] for q in range(4)}, n_db=4, n_query=4)
+    soft = gt_from({q: [d for d in (q - 1, q, q + 1) if 0 <= d < 4] for q in range(4)}, n_db=4, n_query=4)
+    found = matches([0, 2, 0, 3], [0.1, 0.2, 0.3, 0.4])
+    plain = metrics.pr_curve_of(metrics.outcomes(found, hard))
+    # without soft truth q1 is a false positive: accepted 1, 2, 3, 4 with 1, 1, 1, 2 correct
+    np.testing.assert_allclose(plain.precision, [1, 1 / 2, 1 / 3, 2 / 4])
+    np.testing.assert_allclose(plain.recall, [1 / 4, 1 / 4, 1 / 4, 2 / 4])
+    with_soft = metrics.pr_curve_of(metrics.outcomes(found, hard, soft=soft))
+    # with it q1 is never accepted: accepted 1, 2, 3 (q0, q2, q3) with 1, 1, 2 correct; recall keeps 4 positives
+    np.testing.assert_allclose(with_soft.threshold, [0.1, 0.3, 0.4])
+    np.testing.assert_allclose(with_soft.precision, [1, 1 / 2, 2 / 3])
+    np.testing.assert_allclose(with_soft.recall, [1 / 4, 1 / 4, 2 / 4])
+    assert metrics.auc_pr(plain) == pytest.approx(0.25 + 0.25 * 2 / 4)
+    assert metrics.auc_pr(with_soft) == pytest.approx(0.25 + 0.25 * 2 / 3)
+    summary = metrics.summarise(found, hard, soft=soft)
+    assert summary["match_accuracy"] == pytest.approx(2 / 3)
+    assert summary["recall_at_1"] == pytest.approx(2 / 4)
+    assert metrics.summarise(found, hard)["match_accuracy"] == pytest.approx(2 / 4)
+
+
+def test_soft_truth_must_hold_the_hard_truth():
+    hard = gt_from({0: [0], 1: [1]}, n_db=2, n_query=2)
+    with pytest.raises(ValueError, match="every pair of the hard"):
+        metrics.outcomes(matches([0, 1], [0.1, 0.2]), hard, soft=gt_from({0: [0]}, n_db=2, n_query=2))
