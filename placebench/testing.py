@@ -74,6 +74,19 @@ def check_matches(adapter: Matcher, db: np.ndarray, query: np.ndarray) -> Matche
     return found
 
 
+def contract_image_sets(*, n_db: int = 40, n_query: int = 33) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The (database, query, true database position of each query) sets :func:`check_adapter` runs
+    on: at each of :data:`SIZES`, a smooth random route and a noisy stretch of it."""
+    sets = []
+    for height, width in SIZES:
+        db = synthetic_route(n_db, height=height, width=width, seed=1)
+        rng = np.random.default_rng(2)
+        picks = np.arange(n_query) + (n_db - n_query) // 2
+        noisy = db[picks].astype(np.int16) + rng.integers(-3, 4, size=db[picks].shape)
+        sets.append((db, np.clip(noisy, 0, 255).astype(np.uint8), picks))
+    return sets
+
+
 def check_adapter(cls: type[Matcher], *, n_db: int = 40, n_query: int = 33, min_accuracy: float = 0.8) -> None:
     """The whole contract for the default variant of ``cls``.
 
@@ -85,12 +98,8 @@ def check_adapter(cls: type[Matcher], *, n_db: int = 40, n_query: int = 33, min_
     """
     check_class(cls)
     adapter = cls()
-    for height, width in SIZES:
-        db = synthetic_route(n_db, height=height, width=width, seed=1)
-        rng = np.random.default_rng(2)
-        picks = np.arange(n_query) + (n_db - n_query) // 2
-        noisy = db[picks].astype(np.int16) + rng.integers(-3, 4, size=db[picks].shape)
-        query = np.clip(noisy, 0, 255).astype(np.uint8)
+    for db, query, picks in contract_image_sets(n_db=n_db, n_query=n_query):
+        height, width = db.shape[1:]
         first = check_matches(adapter, db, query)
         second = check_matches(adapter, db, query)
         assert np.array_equal(first.matched_db_index, second.matched_db_index), "matches differ between two runs"

@@ -11,7 +11,16 @@ from placebench.testing import check_adapter, check_class
 
 
 @pytest.mark.parametrize("name", sorted(adapter_classes()))
-def test_registered_adapter_honours_contract(name):
+def test_registered_adapter_honours_contract(name, tmp_path, monkeypatch):
+    if name == "precomputed":  # descriptors made elsewhere: here, HOG's, stored for every image set
+        from placebench.descriptors import write_descriptors
+        from placebench.testing import contract_image_sets
+
+        hog = make_adapter("hog")
+        for db, query, _ in contract_image_sets():
+            for images in (db, query):
+                write_descriptors(hog.descriptors(images), tmp_path, images)
+        monkeypatch.setenv("PLACEBENCH_DESCRIPTORS", str(tmp_path))
     check_adapter(adapter_classes()[name])
 
 

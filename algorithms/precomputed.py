@@ -1,0 +1,45 @@
+"""Precomputed: descriptors computed elsewhere (:mod:`placebench.descriptors`), compared by
+Euclidean distance like any descriptor method, and searchable as ``seq(precomputed)``.
+
+The folder of descriptor files is the parameter ``folder``; left empty, it is the environment
+variable ``PLACEBENCH_DESCRIPTORS``, else ``descriptors`` in the working directory.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.spatial.distance import cdist
+
+from placebench.adapters import DistanceAdapter
+from placebench.descriptors import descriptor_path, read_descriptors
+from placebench.errors import InputError
+
+
+@dataclass(frozen=True)
+class PrecomputedParams:
+    folder: str = ""
+    """Folder of ``<image-set digest>.npy`` files; empty: $PLACEBENCH_DESCRIPTORS or ./descriptors."""
+
+
+class Precomputed(DistanceAdapter):
+    name = "precomputed"
+    label = "Precomputed descriptors"
+    Params = PrecomputedParams
+    variants = {"precomputed": {}}
+
+    def folder(self) -> str:
+        return self.params.folder or os.environ.get("PLACEBENCH_DESCRIPTORS", "") or "descriptors"
+
+    def describe(self) -> dict[str, Any]:
+        return {"folder": self.folder()}
+
+    def distance_matrix(self, db: np.ndarray, query: np.ndarray) -> np.ndarray:
+        db_d, query_d = read_descriptors(self.folder(), db), read_descriptors(self.folder(), query)
+        if db_d.shape[1] != query_d.shape[1]:
+            raise InputError(descriptor_path(self.folder(), query),
+                             f"query descriptors have {query_d.shape[1]} dimensions, the database's {db_d.shape[1]}")
+        return cdist(db_d, query_d, metric="euclidean").astype(np.float32)
