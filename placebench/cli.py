@@ -4,6 +4,8 @@ Subcommands:
 
 - ``placebench match ALGORITHM DB_DIR QUERY_DIR -o matches.csv``: match every query image to the
   database with any registered algorithm and write ``query_index,matched_db_index,score``.
+- ``placebench evaluate DB_DIR QUERY_DIR --ground-truth FILE --adapters sad,hog -o report/``: the
+  workflow's full report of one pair of folders (:mod:`placebench.quick`).
 """
 
 from __future__ import annotations
@@ -141,7 +143,56 @@ def build_parser() -> argparse.ArgumentParser:
                          help="output CSV (written atomically)")
     convert.add_argument("--n-db", required=True, type=int, metavar="N", help="number of database (reference) images")
     convert.add_argument("--n-query", required=True, type=int, metavar="M", help="number of query images")
+    add_evaluate_parser(commands)
     return parser
+
+
+def add_evaluate_parser(commands) -> None:
+    evaluate = commands.add_parser(
+        "evaluate",
+        help="a full report of one database/query pair of image folders, without a benchmark definition",
+        description=(
+            "Evaluate adapters on DB_DIR against QUERY_DIR with the workflow's own rules (every view of the "
+            "viewpoint test, intervals, report) and write report.md, report.html and tables/ to the output "
+            "folder. Ground truth is a file (format from its suffix: .csv pairs, .npy VPR-Bench, .npz the VPR "
+            "tutorial's GT.npz, or --ground-truth-format) or, for frame-synchronised folders, --frame-sync K."
+        ),
+    )
+    evaluate.add_argument("db_dir", metavar="DB_DIR", type=Path, help="folder of database (reference) images")
+    evaluate.add_argument("query_dir", metavar="QUERY_DIR", type=Path, help="folder of query images")
+    truth = evaluate.add_mutually_exclusive_group(required=True)
+    truth.add_argument("--ground-truth", type=Path, metavar="FILE", help="ground-truth file")
+    truth.add_argument("--frame-sync", type=int, metavar="K",
+                       help="frame-synchronised folders: query i matches database frames within +-K frame numbers")
+    evaluate.add_argument("--ground-truth-format", choices=["csv", "corridor-npy", "vpr-bench", "vpr-tutorial"])
+    evaluate.add_argument("--out-of-range", choices=["refuse", "clip"], default="refuse",
+                          help="vpr-bench: refuse (default) or drop, with a counted warning, reference indices "
+                               "outside the database")
+    evaluate.add_argument("--adapters", required=True, metavar="LIST",
+                          help="comma-separated adapter variants, e.g. sad,hog,seq(hog)")
+    evaluate.add_argument("--order", choices=ORDERS, default="number", help="frame order of each folder")
+    evaluate.add_argument("-j", "--cores", type=int, default=1, help="cores for the workflow (default 1)")
+    evaluate.add_argument("-o", "--output", required=True, type=Path, metavar="DIR", help="report folder")
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    from placebench.quick import evaluate_pair, ground_truth_spec
+
+    adapters = [name.strip() for name in args.adapters.split(",") if name.strip()]
+    if not adapters:
+        raise CommandError("--adapters names no adapter")
+    if args.frame_sync is not None and args.frame_sync < 0:
+        raise CommandError(f"--frame-sync must be a non-negative integer, got {args.frame_sync}")
+    truth = ground_truth_spec(ground_truth=args.ground_truth, fmt=args.ground_truth_format,
+                              tolerance_frames=args.frame_sync, out_of_range=args.out_of_range)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = evaluate_pair(args.db_dir, args.query_dir, ground_truth=truth, adapters=adapters, out=args.output,
+                            cores=args.cores, order=args.order)
+    for warning in caught:
+        print(f"{PROG} evaluate: warning: {warning.message}", file=sys.stderr)
+    print(f"{PROG} evaluate: report written to {out / 'report.md'}")
+    return 0
 
 
 def run_convert(args: argparse.Namespace) -> int:
@@ -302,6 +353,8 @@ def main(argv: list[str] | None = None) -> int:
             return run_match(args)
         if args.command == "convert-gt":
             return run_convert(args)
+        if args.command == "evaluate":
+            return run_evaluate(args)
     except (InputError, AdapterError) as exc:
         print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
         return 1
