@@ -5,6 +5,10 @@ An image set (the database or the query images of one case and view, crops inclu
 ``<folder>/<digest>.npy`` whichever case, view or traversal it came from. ``placebench
 export-views`` writes every image set of a benchmark's cases with its digest; a method run
 elsewhere writes one descriptor file per set, and the ``precomputed`` adapter reads them back.
+
+Matches computed elsewhere are scored the same way: ``<folder>/<db digest>-<query digest>.csv``
+in the format ``placebench match`` writes (``query_index,matched_db_index,score``, NaN where
+there is no match), read by the ``precomputed-matches`` adapter under any protocol and view.
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ import hashlib
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from placebench.atomic import atomic_path
 from placebench.errors import InputError
@@ -73,3 +78,41 @@ def read_descriptors(folder: str | Path, images: np.ndarray) -> np.ndarray:
     if not np.isfinite(descriptors).all():
         raise InputError(path, f"holds {int((~np.isfinite(descriptors)).sum())} non-finite values")
     return descriptors
+
+
+def matches_path(folder: str | Path, db: np.ndarray, query: np.ndarray) -> Path:
+    """Where the matches of ``query`` against ``db`` live under ``folder``."""
+    return Path(folder) / f"{image_set_digest(db)}-{image_set_digest(query)}.csv"
+
+
+def read_matches_csv(path: str | Path, *, n_db: int, n_query: int):
+    """:class:`~placebench.adapters.Matches` from a ``query_index,matched_db_index,score`` CSV with one
+    row per query in order; InputError naming the file for any other content."""
+    from placebench.adapters import Matches
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, f"no matches for this case and view ({n_query} queries against {n_db} images)")
+    try:
+        frame = pd.read_csv(path)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise InputError(path, f"not a readable CSV ({exc})") from exc
+    if list(frame.columns) != ["query_index", "matched_db_index", "score"]:
+        raise InputError(path, "expected the header query_index,matched_db_index,score, found "
+                               f"{','.join(map(str, frame.columns))}")
+    numeric = frame.apply(pd.to_numeric, errors="coerce")
+    if len(frame) != n_query or not np.array_equal(numeric["query_index"].to_numpy(), np.arange(n_query)):
+        raise InputError(path, f"must hold one row per query, query_index 0..{n_query - 1} in order "
+                               f"({len(frame)} rows found)")
+    index, score = numeric["matched_db_index"].to_numpy(np.float64), numeric["score"].to_numpy(np.float64)
+    matched = np.isfinite(index)
+    bad = matched & ((index != np.round(index)) | (index < 0) | (index >= n_db))
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise InputError(path, f"row {row + 2}: matched_db_index {frame['matched_db_index'][row]} is not a "
+                               f"position in 0..{n_db - 1}")
+    lost = matched != np.isfinite(score)
+    if lost.any():
+        row = int(np.flatnonzero(lost)[0])
+        raise InputError(path, f"row {row + 2}: a match needs a finite score and no match a NaN one")
+    return Matches(np.where(matched, index, -1).astype(np.int64), np.where(matched, score, np.nan))

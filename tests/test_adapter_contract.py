@@ -21,6 +21,14 @@ def test_registered_adapter_honours_contract(name, tmp_path, monkeypatch):
             for images in (db, query):
                 write_descriptors(hog.descriptors(images), tmp_path, images)
         monkeypatch.setenv("PLACEBENCH_DESCRIPTORS", str(tmp_path))
+    if name == "precomputed-matches":  # matches made elsewhere: here, HOG's, written as placebench match does
+        from placebench.cli import matches_csv
+        from placebench.descriptors import matches_path
+        from placebench.testing import contract_image_sets
+
+        for db, query, _ in contract_image_sets():
+            matches_path(tmp_path, db, query).write_text(matches_csv(make_adapter("hog").match(db, query)))
+        monkeypatch.setenv("PLACEBENCH_MATCHES", str(tmp_path))
     check_adapter(adapter_classes()[name])
 
 

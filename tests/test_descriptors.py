@@ -5,7 +5,8 @@ refused with a message naming it."""
 import numpy as np
 import pytest
 
-from placebench.descriptors import descriptor_path, image_set_digest, write_descriptors
+from placebench.cli import matches_csv
+from placebench.descriptors import descriptor_path, image_set_digest, matches_path, write_descriptors
 from placebench.errors import InputError
 from placebench.registry import make_adapter
 from placebench.testing import synthetic_route
@@ -88,3 +89,37 @@ def test_missing_descriptors_and_mismatched_dimensions(tmp_path):
     write_descriptors(np.zeros((4, 9), np.float32), tmp_path, query)
     with pytest.raises(InputError, match="query descriptors have 9 dimensions, the database's 8"):
         precomputed(tmp_path).distance_matrix(db, query)
+
+
+def precomputed_matches(folder):
+    from algorithms.precomputed_matches import PrecomputedMatches
+
+    return PrecomputedMatches(folder=str(folder))
+
+
+@pytest.mark.parametrize("view", ["full", "offset40"])
+def test_matches_written_as_placebench_match_does_are_read_back(route, tmp_path, view):
+    db, query = apply_view(*route, view)
+    expected = make_adapter("seqslam").match(db, query)  # leaves its first and last ds/2 queries unmatched
+    assert (expected.matched_db_index < 0).any()
+    matches_path(tmp_path, db, query).write_text(matches_csv(expected))
+    found = precomputed_matches(tmp_path).match(db, query)
+    np.testing.assert_array_equal(found.matched_db_index, expected.matched_db_index)
+    np.testing.assert_array_equal(found.score, expected.score)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("query_index,db_index,score\n", "expected the header query_index,matched_db_index,score"),
+    ("query_index,matched_db_index,score\n0,1,0.5\n", r"one row per query, query_index 0..2 in order \(1 rows"),
+    ("query_index,matched_db_index,score\n0,1,0.5\n2,1,0.5\n1,1,0.5\n", "in order"),
+    ("query_index,matched_db_index,score\n0,1,0.5\n1,7,0.5\n2,1,0.5\n", "row 3: matched_db_index 7 is not a position"),
+    ("query_index,matched_db_index,score\n0,1,0.5\n1,1.5,0.5\n2,1,0.5\n", "row 3: matched_db_index 1.5"),
+    ("query_index,matched_db_index,score\n0,1,NaN\n1,1,0.5\n2,1,0.5\n", "row 2: a match needs a finite score"),
+])
+def test_a_bad_matches_file_is_refused(tmp_path, text, message):
+    db, query = synthetic_route(4, seed=1), synthetic_route(3, seed=2)
+    path = matches_path(tmp_path, db, query)
+    path.write_text(text)
+    with pytest.raises(InputError, match=message) as info:
+        precomputed_matches(tmp_path).match(db, query)
+    assert str(path) in str(info.value)
