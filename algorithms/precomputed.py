@@ -15,14 +15,15 @@ import numpy as np
 from scipy.spatial.distance import cdist
 
 from placebench.adapters import DistanceAdapter
-from placebench.descriptors import descriptor_path, read_descriptors
+from placebench.descriptors import read_descriptors
 from placebench.errors import InputError
 
 
 @dataclass(frozen=True)
 class PrecomputedParams:
     folder: str = ""
-    """Folder of ``<image-set digest>.npy`` files; empty: $PLACEBENCH_DESCRIPTORS or ./descriptors."""
+    """Folder of ``<image-set digest>.npy`` files and their ``.images.csv`` indexes; empty:
+    $PLACEBENCH_DESCRIPTORS or ./descriptors."""
 
 
 class Precomputed(DistanceAdapter):
@@ -40,6 +41,6 @@ class Precomputed(DistanceAdapter):
     def distance_matrix(self, db: np.ndarray, query: np.ndarray) -> np.ndarray:
         db_d, query_d = read_descriptors(self.folder(), db), read_descriptors(self.folder(), query)
         if db_d.shape[1] != query_d.shape[1]:
-            raise InputError(descriptor_path(self.folder(), query),
-                             f"query descriptors have {query_d.shape[1]} dimensions, the database's {db_d.shape[1]}")
+            raise InputError(self.folder(), f"query descriptors have {query_d.shape[1]} dimensions, "
+                                            f"the database's {db_d.shape[1]}")
         return cdist(db_d, query_d, metric="euclidean").astype(np.float32)

@@ -6,6 +6,8 @@ Subcommands:
   database with any registered algorithm and write ``query_index,matched_db_index,score``.
 - ``placebench evaluate DB_DIR QUERY_DIR --ground-truth FILE --adapters sad,hog -o report/``: the
   workflow's full report of one pair of folders (:mod:`placebench.quick`).
+- ``placebench export-views BENCHMARK --data DIR -o views/``: every case's and view's images
+  (:mod:`placebench.exportviews`).
 """
 
 from __future__ import annotations
@@ -144,7 +146,32 @@ def build_parser() -> argparse.ArgumentParser:
     convert.add_argument("--n-db", required=True, type=int, metavar="N", help="number of database (reference) images")
     convert.add_argument("--n-query", required=True, type=int, metavar="M", help="number of query images")
     add_evaluate_parser(commands)
+    add_export_views_parser(commands)
     return parser
+
+
+def add_export_views_parser(commands) -> None:
+    export = commands.add_parser(
+        "export-views",
+        help="write the images of every case and view of a benchmark, for a method run elsewhere",
+        description=(
+            "Write, for every case and every view of the viewpoint test, the grey frames the adapters see as "
+            "OUT/{protocol}/{pair}/{view}/{db,query}/NNNNN.png, with OUT/manifest.csv naming the descriptor file "
+            "of each image set (read by the precomputed adapter) and OUT/matches.csv the matches file of each "
+            "case and view (read by the precomputed-matches adapter)."
+        ),
+    )
+    export.add_argument("benchmark", metavar="BENCHMARK", type=Path, help="benchmark definition (YAML)")
+    export.add_argument("--data", required=True, type=Path, metavar="DIR", help="the dataset's folder")
+    export.add_argument("-o", "--output", required=True, type=Path, metavar="DIR", help="output folder")
+
+
+def run_export_views(args: argparse.Namespace) -> int:
+    from placebench.exportviews import export_views
+
+    manifest = export_views(args.benchmark, data_dir=args.data, out=args.output)
+    print(f"{PROG} export-views: {len(manifest)} image sets written to {args.output}")
+    return 0
 
 
 def add_evaluate_parser(commands) -> None:
@@ -355,6 +382,8 @@ def main(argv: list[str] | None = None) -> int:
             return run_convert(args)
         if args.command == "evaluate":
             return run_evaluate(args)
+        if args.command == "export-views":
+            return run_export_views(args)
     except (InputError, AdapterError) as exc:
         print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
         return 1

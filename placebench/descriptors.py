@@ -1,10 +1,12 @@
 """Descriptors computed elsewhere: one ``.npy`` file of shape (N, D) per image set.
 
 An image set (the database or the query images of one case and view, crops included) is named by
-:func:`image_set_digest`, the SHA-256 of its shape and pixels, so the file for a set is
-``<folder>/<digest>.npy`` whichever case, view or traversal it came from. ``placebench
-export-views`` writes every image set of a benchmark's cases with its digest; a method run
-elsewhere writes one descriptor file per set, and the ``precomputed`` adapter reads them back.
+:func:`image_set_digest`, the SHA-256 of its shape and pixels: its descriptors are
+``<folder>/<digest>.npy``, row i for image i, and beside them ``<digest>.images.csv`` lists the
+digest of each image (:func:`image_digests`) in row order. The workflow computes distances a
+block of images at a time (tiles, spot checks), so the ``precomputed`` adapter finds each image's
+row by the image's own digest. ``placebench export-views`` writes every image set of a
+benchmark's cases with its ``.images.csv``; a method run elsewhere writes the ``.npy`` beside it.
 
 Matches computed elsewhere are scored the same way: ``<folder>/<db digest>-<query digest>.csv``
 in the format ``placebench match`` writes (``query_index,matched_db_index,score``, NaN where
@@ -19,58 +21,73 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from placebench.atomic import atomic_path
+from placebench.atomic import atomic_path, write_text
 from placebench.errors import InputError
 
 #: Descriptor dtypes accepted (floating point, as descriptors are compared by distance).
 DTYPES = (np.dtype(np.float16), np.dtype(np.float32), np.dtype(np.float64))
+INDEX_SUFFIX = ".images.csv"
+
+
+def _digest(images: np.ndarray) -> str:
+    digest = hashlib.sha256((",".join(map(str, images.shape)) + ";").encode())
+    digest.update(np.ascontiguousarray(images).tobytes())
+    return digest.hexdigest()
+
+
+def _check_images(images: np.ndarray) -> np.ndarray:
+    if images.ndim != 3 or images.dtype != np.uint8:
+        raise ValueError("images must be uint8 of shape (N, H, W)")
+    return images
 
 
 def image_set_digest(images: np.ndarray) -> str:
     """SHA-256 (hex) of a uint8 image stack of shape (N, H, W): its shape, then its pixels."""
-    images = np.ascontiguousarray(images)
-    if images.ndim != 3 or images.dtype != np.uint8:
-        raise ValueError("images must be uint8 of shape (N, H, W)")
-    digest = hashlib.sha256(("%d,%d,%d;" % images.shape).encode())
-    digest.update(images.tobytes())
-    return digest.hexdigest()
+    return _digest(_check_images(images))
+
+
+def image_digests(images: np.ndarray) -> list[str]:
+    """SHA-256 (hex) of each image of a uint8 stack (N, H, W): the image's (H, W), then its pixels."""
+    return [_digest(image) for image in _check_images(images)]
 
 
 def descriptor_path(folder: str | Path, images: np.ndarray) -> Path:
-    """Where the descriptors of ``images`` live under ``folder``."""
+    """Where the descriptors of the image set ``images`` live under ``folder``."""
     return Path(folder) / f"{image_set_digest(images)}.npy"
 
 
+def write_index(folder: str | Path, images: np.ndarray) -> Path:
+    """Write ``<set digest>.images.csv`` (the digest of each image, in row order) under ``folder``."""
+    path = Path(folder) / f"{image_set_digest(images)}{INDEX_SUFFIX}"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_text("image_digest\n" + "".join(f"{d}\n" for d in image_digests(images)), path)
+    return path
+
+
 def write_descriptors(descriptors: np.ndarray, folder: str | Path, images: np.ndarray) -> Path:
-    """Store ``descriptors`` (float (N, D), row i for image i) of ``images`` under ``folder``, atomically."""
+    """Store ``descriptors`` (float (N, D), row i for image i) of ``images`` and their index under
+    ``folder``, atomically; returns the ``.npy`` path."""
     descriptors = np.asarray(descriptors)
     if descriptors.ndim != 2 or len(descriptors) != len(images):
         raise ValueError(f"descriptors must have shape ({len(images)}, D), got {descriptors.shape}")
+    write_index(folder, images)
     path = descriptor_path(folder, images)
-    path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp, open(tmp, "wb") as handle:
         np.save(handle, descriptors, allow_pickle=False)
     return path
 
 
-def read_descriptors(folder: str | Path, images: np.ndarray) -> np.ndarray:
-    """The descriptors of ``images`` (uint8 (N, H, W)) from ``folder``: float (N, D), as stored.
-
-    Raises InputError naming the file when it is missing, not a plain ``.npy`` array, not N x D for
-    the N images, not floating point, or holds a non-finite value.
-    """
-    path = descriptor_path(folder, images)
+def _load_set(path: Path, n_rows: int) -> np.ndarray:
     if not path.is_file():
-        raise InputError(path, f"no descriptors for this image set of {len(images)} images "
-                               f"{images.shape[2]}x{images.shape[1]} (placebench export-views names every set)")
+        raise InputError(path, f"missing: the descriptors of the {n_rows} images its {INDEX_SUFFIX} lists")
     try:
         descriptors = np.load(path, allow_pickle=False)
     except (ValueError, OSError, EOFError) as exc:
         raise InputError(path, f"not a plain .npy array ({exc})") from exc
     if not isinstance(descriptors, np.ndarray):
         raise InputError(path, "is an archive, not one .npy array")
-    if descriptors.ndim != 2 or descriptors.shape[0] != len(images) or descriptors.shape[1] < 1:
-        raise InputError(path, f"descriptors have shape {descriptors.shape}, expected ({len(images)}, D): "
+    if descriptors.ndim != 2 or descriptors.shape[0] != n_rows or descriptors.shape[1] < 1:
+        raise InputError(path, f"descriptors have shape {descriptors.shape}, expected ({n_rows}, D): "
                                "one row per image")
     if descriptors.dtype not in DTYPES:
         raise InputError(path, f"descriptors are {descriptors.dtype}, expected one of "
@@ -78,6 +95,51 @@ def read_descriptors(folder: str | Path, images: np.ndarray) -> np.ndarray:
     if not np.isfinite(descriptors).all():
         raise InputError(path, f"holds {int((~np.isfinite(descriptors)).sum())} non-finite values")
     return descriptors
+
+
+def _index(folder: Path) -> dict[str, tuple[Path, int, int]]:
+    """image digest -> (descriptor file, row, rows in the file), from every index in ``folder``."""
+    found: dict[str, tuple[Path, int, int]] = {}
+    for index in sorted(folder.glob(f"*{INDEX_SUFFIX}")):
+        digests = index.read_text().split()
+        if not digests or digests[0] != "image_digest":
+            raise InputError(index, "expected the header image_digest")
+        rows = digests[1:]
+        target = index.with_name(index.name.removesuffix(INDEX_SUFFIX) + ".npy")
+        for row, digest in enumerate(rows):
+            found.setdefault(digest, (target, row, len(rows)))
+    return found
+
+
+def read_descriptors(folder: str | Path, images: np.ndarray) -> np.ndarray:
+    """The descriptors of ``images`` (uint8 (N, H, W)) from ``folder``: float (N, D), each image's row
+    found by its digest in any image set stored there (the set's dtype kept when there is one).
+
+    Raises InputError naming the file when one is missing, not a plain ``.npy`` array, not one row
+    per listed image, not floating point, or holds a non-finite value; naming the folder when an
+    image is in no stored set or the sets disagree in their dimension.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(folder, "descriptor folder not found")
+    index = _index(folder)
+    digests = image_digests(images)
+    absent = [i for i, d in enumerate(digests) if d not in index]
+    if absent:
+        raise InputError(folder, f"no descriptors for {len(absent)} of {len(images)} images "
+                                 f"{images.shape[2]}x{images.shape[1]} (first: image {absent[0]}); "
+                                 "placebench export-views lists every image set a benchmark needs")
+    loaded: dict[Path, np.ndarray] = {}
+    rows = []
+    for digest in digests:
+        path, row, n_rows = index[digest]
+        if path not in loaded:
+            loaded[path] = _load_set(path, n_rows)
+        rows.append(loaded[path][row])
+    widths = {array.shape[1] for array in loaded.values()}
+    if len(widths) > 1:
+        raise InputError(folder, f"descriptor files of these images differ in dimension ({sorted(widths)})")
+    return np.stack(rows)
 
 
 def matches_path(folder: str | Path, db: np.ndarray, query: np.ndarray) -> Path:

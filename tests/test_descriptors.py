@@ -73,22 +73,36 @@ def test_the_digest_names_shape_and_pixels():
 ])
 def test_a_bad_descriptor_file_is_refused(tmp_path, stored, message):
     images = synthetic_route(6, seed=1)
-    path = descriptor_path(tmp_path, images)
+    path = write_descriptors(np.zeros((6, 8), np.float32), tmp_path, images)
     np.save(path, stored, allow_pickle=True)
     with pytest.raises(InputError, match=message) as info:
         precomputed(tmp_path).distance_matrix(images, images)
     assert str(path) in str(info.value)
 
 
+def test_rows_are_found_image_by_image(tmp_path):
+    # the workflow asks for blocks of a set (tiles, spot checks): each image's row is found by its digest
+    images = synthetic_route(6, seed=1)
+    descriptors = np.arange(12, dtype=np.float32).reshape(6, 2)
+    write_descriptors(descriptors, tmp_path, images)
+    from placebench.descriptors import read_descriptors
+
+    np.testing.assert_array_equal(read_descriptors(tmp_path, images[[4, 1]]), descriptors[[4, 1]])
+
+
 def test_missing_descriptors_and_mismatched_dimensions(tmp_path):
     db, query = synthetic_route(6, seed=1), synthetic_route(4, seed=2)
-    with pytest.raises(InputError, match="no descriptors for this image set of 6 images 64x32") as info:
+    with pytest.raises(InputError, match="no descriptors for 6 of 6 images 64x32") as info:
         precomputed(tmp_path).distance_matrix(db, query)
-    assert str(descriptor_path(tmp_path, db)) in str(info.value)
+    assert str(tmp_path) in str(info.value)
     write_descriptors(np.zeros((6, 8), np.float32), tmp_path, db)
     write_descriptors(np.zeros((4, 9), np.float32), tmp_path, query)
     with pytest.raises(InputError, match="query descriptors have 9 dimensions, the database's 8"):
         precomputed(tmp_path).distance_matrix(db, query)
+    descriptor_path(tmp_path, query).unlink()
+    with pytest.raises(InputError, match="missing: the descriptors of the 4 images") as info:
+        precomputed(tmp_path).distance_matrix(db, query)
+    assert str(descriptor_path(tmp_path, query)) in str(info.value)
 
 
 def precomputed_matches(folder):
