@@ -185,3 +185,20 @@ def test_utm_mixed_zones_are_refused(tmp_path):
     utm_image(tmp_path / "queries", 1000, 5000, zone="11@S")
     with pytest.raises(InputError, match=r"several UTM zones \(10S, 11S\)"):
         read_utm_set(tmp_path)
+
+
+# -- hard and soft tolerances of the rules ------------------------------------------------------
+
+
+def test_frame_sync_and_position_take_a_hard_and_a_soft_tolerance():
+    from placebench.softtruth import frame_sync_hard_soft, position_hard_soft
+
+    frames = np.arange(5)
+    truth = frame_sync_hard_soft(frames, frames, tolerance_frames=0, soft_tolerance_frames=1)
+    assert pairs(truth.hard) == [(i, i) for i in range(5)]
+    assert len(truth.soft) == 5 + 2 * 4  # the diagonal and its two neighbours
+    xy = np.array([[0.0, 0.0], [10.0, 0.0], [30.0, 0.0]])
+    truth = position_hard_soft(xy, xy[:1], radius_m=5, soft_radius_m=10)
+    assert pairs(truth.hard) == [(0, 0)] and pairs(truth.soft) == [(0, 0), (0, 1)]
+    with pytest.raises(ValueError, match="soft radius 4 is smaller than the hard one 5"):
+        position_hard_soft(xy, xy[:1], radius_m=5, soft_radius_m=4)

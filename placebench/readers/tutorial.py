@@ -9,21 +9,13 @@ must lie inside ``GTsoft``. The file is read with ``allow_pickle=False``: no cod
 from __future__ import annotations
 
 import zipfile
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from placebench.errors import InputError
 from placebench.groundtruth import GroundTruth, from_pairs
-
-
-@dataclass(frozen=True)
-class HardSoft:
-    """Hard ground truth and the soft one around it (soft holds every hard pair)."""
-
-    hard: GroundTruth
-    soft: GroundTruth
+from placebench.softtruth import HardSoft
 
 
 def _matrix(archive, name: str, path: Path, shape: tuple[int, int]) -> np.ndarray:

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from placebench.errors import InputError
-from placebench.groundtruth import GroundTruth, by_position
+from placebench.groundtruth import GroundTruth
+from placebench.softtruth import HardSoft, position_hard_soft
 from placebench.images import image_files
 
 #: Positives of the deep geo-localisation benchmarks: within this many metres.
@@ -30,8 +31,8 @@ class UtmSet:
     db_files, query_files : the images of ``database/`` and ``queries/``, in file-name order.
     db_xy, query_xy : float64 (n, 2), UTM (east, north) metres of each image.
     zone : the UTM zone, e.g. ``"10S"``.
-    hard, soft : ground truth within ``radius_m`` and within ``soft_radius_m`` (the same when no
-        soft radius is given).
+    truth : :class:`~placebench.softtruth.HardSoft`, within ``radius_m`` and within
+        ``soft_radius_m`` (the same when no soft radius is given).
     """
 
     db_files: tuple[Path, ...]
@@ -39,8 +40,15 @@ class UtmSet:
     db_xy: np.ndarray
     query_xy: np.ndarray
     zone: str
-    hard: GroundTruth
-    soft: GroundTruth
+    truth: HardSoft
+
+    @property
+    def hard(self) -> GroundTruth:
+        return self.truth.hard
+
+    @property
+    def soft(self) -> GroundTruth:
+        return self.truth.soft
 
 
 def utm_of_name(path: str | Path) -> tuple[float, float, str]:
@@ -68,13 +76,10 @@ def read_utm_set(root: str | Path, *, radius_m: float = RADIUS_M, soft_radius_m:
     """Read ``root/database`` and ``root/queries``; positives within ``radius_m`` metres (inclusive)
     and, for the soft set, within ``soft_radius_m`` (at least ``radius_m``; default: ``radius_m``)."""
     root = Path(root)
-    soft_radius_m = radius_m if soft_radius_m is None else soft_radius_m
-    if soft_radius_m < radius_m:
-        raise ValueError(f"soft_radius_m {soft_radius_m} is smaller than radius_m {radius_m}")
     db_files, db_xy, db_zones = _folder(root / "database")
     query_files, query_xy, query_zones = _folder(root / "queries")
     zones = db_zones | query_zones
     if len(zones) != 1:
         raise InputError(root, f"images name several UTM zones ({', '.join(sorted(zones))}); use one zone")
     return UtmSet(tuple(db_files), tuple(query_files), db_xy, query_xy, zones.pop(),
-                  by_position(db_xy, query_xy, radius_m=radius_m), by_position(db_xy, query_xy, radius_m=soft_radius_m))
+                  position_hard_soft(db_xy, query_xy, radius_m=radius_m, soft_radius_m=soft_radius_m))
