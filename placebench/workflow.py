@@ -96,3 +96,30 @@ def make_report(bench: Benchmark, *, metrics: str, curves: str, queries: str, fr
     loop_table = pd.concat([pd.read_parquet(p) for p in loops], ignore_index=True) if loops else None
     render_report(bench, pd.read_parquet(metrics), pd.read_parquet(curves), provenance=provenance, out_dir=out_dir,
                   loops=loop_table, extra_sections=extra, queries=pd.read_parquet(queries))
+
+
+def export_run(bench: Benchmark, *, project: str | Path = ".", reports: str | Path = "reports",
+               out: str | Path) -> None:
+    """Write the results bundle of ``bench``'s run in the workflow folder ``project`` into ``out``
+    (from its collected tables, cases, frame tables and the report's provenance)."""
+    import json
+
+    from placebench.bundle import export_bundle
+    from placebench.errors import InputError
+    from placebench.benchmark import rate_token
+
+    project = Path(project)
+    reports = project / reports
+    tables = project / "results" / "tables" / bench.name
+    provenance_path = reports / bench.name / "provenance.json"
+    for path in (tables / "metrics.parquet", tables / "curves.parquet", tables / "queries.parquet", provenance_path):
+        if not path.is_file():
+            raise InputError(path, f"is missing: run the workflow for benchmark {bench.name!r} first")
+    rate = rate_token(bench.frames["fps"])
+    frames = {t: str(project / "results" / "frames" / bench.name / t / f"{rate}.parquet") for t in bench.traversals}
+    frames = {t: p for t, p in frames.items() if Path(p).is_file()}
+    cases = {(c.protocol, c.pair): str(project / "results" / "cases" / bench.name / c.protocol / c.pair)
+             for c in bench.cases()}
+    export_bundle(bench, metrics=tables / "metrics.parquet", curves=tables / "curves.parquet",
+                  queries=tables / "queries.parquet", frames=frames, cases=cases,
+                  provenance=json.loads(provenance_path.read_text()), out=out)

@@ -11,8 +11,9 @@ from placebench.registry import output_name
 from placebench.pipeline import build_case, evaluate, extract_traversal, loop_closure, run_adapter
 from placebench.views import VIEWS
 from placebench.workflow import (
-    adapter_label, collect_tables, dataset_available, generate_embedded, make_report, traversal_positions,
+    adapter_label, collect_tables, dataset_available, export_run, generate_embedded, make_report, traversal_positions,
 )
+from placebench.site import build_site
 
 
 validate(config, schema="../schemas/config.schema.yaml")
@@ -69,6 +70,20 @@ def data_dir(bench):
 
 def all_reports():
     return expand(f"{REPORTS}/{{benchmark}}/report.{{ext}}", benchmark=sorted(BENCHMARKS), ext=["md", "html"])
+
+
+def bundle_inputs(wildcards):
+    """What a benchmark's bundle is made from: its tables, the report's provenance, frames and cases."""
+    bench = BENCHMARKS[wildcards.benchmark]
+    inputs = report_inputs(wildcards)
+    rate = rate_token(bench.frames["fps"])
+    return {
+        "tables": [inputs["metrics"], inputs["curves"], inputs["queries"]],
+        "provenance": f"{REPORTS}/{bench.name}/provenance.json",
+        "frames": [f for f in inputs["frames"] if f.endswith(f"/{rate}.parquet")],
+        "cases": [f"results/cases/{bench.name}/{c.protocol}/{c.pair}/{part}.parquet"
+                  for c in bench.cases() for part in ("db", "query", "gt")],
+    }
 
 
 def traversal_source(wildcards):

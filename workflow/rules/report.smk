@@ -22,3 +22,36 @@ rule report:
         make_report(BENCHMARKS[wildcards.benchmark], metrics=input.metrics, curves=input.curves, queries=input.queries,
                     frames=input.frames, loops=input.loops, route_logs=params.route_logs,
                     out_dir=Path(output.md).parent)
+
+
+# The results bundle of each benchmark and the site built from all of them (docs/site.md).
+
+
+rule bundle:
+    input:
+        unpack(bundle_inputs),
+    output:
+        directory("results/bundles/{benchmark}"),
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    log:
+        "logs/bundles/{benchmark}.log",
+    run:
+        export_run(BENCHMARKS[wildcards.benchmark], reports=REPORTS, out=output[0])
+
+
+rule site:
+    input:
+        bundles=expand("results/bundles/{benchmark}", benchmark=sorted(BENCHMARKS)),
+    output:
+        "site/index.html",
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    log:
+        "logs/site.log",
+    run:
+        build_site(input.bundles, Path(output[0]).parent)
