@@ -4,6 +4,8 @@ Subcommands:
 
 - ``placebench match ALGORITHM DB_DIR QUERY_DIR -o matches.csv``: match every query image to the
   database with any registered algorithm and write ``query_index,matched_db_index,score``.
+- ``placebench export BENCHMARK.yaml -o BUNDLE`` and ``placebench publish BUNDLE... -o site/``:
+  results bundles and the leaderboard site built from them (docs/site.md).
 """
 
 from __future__ import annotations
@@ -141,7 +143,46 @@ def build_parser() -> argparse.ArgumentParser:
                          help="output CSV (written atomically)")
     convert.add_argument("--n-db", required=True, type=int, metavar="N", help="number of database (reference) images")
     convert.add_argument("--n-query", required=True, type=int, metavar="M", help="number of query images")
+    add_site_commands(commands)
     return parser
+
+
+def add_site_commands(commands) -> None:
+    export = commands.add_parser(
+        "export", help="write the results bundle of a benchmark's workflow run",
+        description="Write one self-describing results bundle (a folder: bundle.json with the schema version, "
+                    "definition, checksums and provenance, and the metrics, curves and per-query tables) of a "
+                    "benchmark run by the workflow in PROJECT.")
+    export.add_argument("definition", metavar="BENCHMARK.yaml", type=Path, help="the benchmark definition")
+    export.add_argument("--project", type=Path, default=Path("."), metavar="DIR",
+                        help="the workflow's folder holding results/ and reports/ (default: .)")
+    export.add_argument("--reports", default="reports", metavar="DIR", help="its reports folder (default: reports)")
+    export.add_argument("-o", "--output", required=True, type=Path, metavar="BUNDLE", help="the bundle folder to write")
+    publish = commands.add_parser(
+        "publish", help="build the leaderboard site from results bundles",
+        description="Validate every bundle against the bundle schema, merge the bundles of each benchmark (refused "
+                    "when their dataset checksums, ground truth or protocol definitions differ) and build the "
+                    "static site.")
+    publish.add_argument("bundles", metavar="BUNDLE", nargs="+", type=Path, help="results bundle folders")
+    publish.add_argument("-o", "--output", required=True, type=Path, metavar="DIR", help="the site folder (replaced)")
+
+
+def run_export(args: argparse.Namespace) -> int:
+    from placebench.benchmark import load_benchmark
+    from placebench.workflow import export_run
+
+    bench = load_benchmark(args.definition)
+    export_run(bench, project=args.project, reports=args.reports, out=args.output)
+    print(f"{PROG} export: bundle of {bench.name!r} written to {args.output}")
+    return 0
+
+
+def run_publish(args: argparse.Namespace) -> int:
+    from placebench.site import build_site
+
+    build_site(args.bundles, args.output)
+    print(f"{PROG} publish: site of {len(args.bundles)} bundle(s) written to {args.output}/index.html")
+    return 0
 
 
 def run_convert(args: argparse.Namespace) -> int:
@@ -302,6 +343,8 @@ def main(argv: list[str] | None = None) -> int:
             return run_match(args)
         if args.command == "convert-gt":
             return run_convert(args)
+        if args.command in ("export", "publish"):
+            return (run_export if args.command == "export" else run_publish)(args)
     except (InputError, AdapterError) as exc:
         print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
         return 1

@@ -34,7 +34,8 @@ def _page(title: str, body: list[str], *, root: str = "") -> str:
         "<!DOCTYPE html>",
         "<html lang='en'><head><meta charset='utf-8'>",
         "<meta name='viewport' content='width=device-width, initial-scale=1'>",
-        f"<title>{e(title)}</title><link rel='stylesheet' href='{root}site.css'></head><body>",
+        f"<title>{e(title)}</title><link rel='icon' href='data:,'>"
+        f"<link rel='stylesheet' href='{root}site.css'></head><body>",
         f"<nav><a href='{root}index.html'>placebench leaderboard</a></nav>",
         f"<h1>{e(title)}</h1>",
         *body,
@@ -70,12 +71,16 @@ def _table(table: pd.DataFrame, *, table_id: str | None = None, sortable: bool =
                 if f"{c} lo" in table.columns:
                     shown = format_interval(value, row[f"{c} lo"], row[f"{c} hi"], digits=digits[0],
                                             interval_digits=digits[1])
+                elif pd.api.types.is_integer_dtype(table[c]):
+                    shown = str(int(value))
                 else:
                     shown = _number(value, digits[0])
                 sort_value = "" if pd.isna(value) else repr(float(value))
                 cells.append(f"<td data-v='{e(sort_value)}'>{e(shown)}</td>")
             else:
-                cells.append(f"<td class='text'>{e('' if value is None else value)}</td>")
+                text = "" if value is None else str(value)
+                shown = f"<code>{e(text)}</code>" if c == "command" else e(text)
+                cells.append(f"<td class='text'>{shown}</td>")
         rows.append(f"<tr{extra}>{''.join(cells)}</tr>")
     return (f"<div class='scroll'><table{attrs}{classes}><thead><tr>{head}</tr></thead>"
             f"<tbody>{''.join(rows)}</tbody></table></div>")
@@ -109,6 +114,10 @@ def _regenerate(bench: dict, adapter: str, pairs: list[str], *, commit: str, def
     return (f"git checkout {commit.removesuffix('-dirty')} && snakemake -j2 --config "
             f"'benchmarks=[\"{definition}\"]' -- results/matches/{bench['name']}/{protocol}/{pair_part}/{adapter}/"
             f"{view_part}.parquet results/tables/{bench['name']}/metrics.parquet")
+
+
+def _machine(spec: dict) -> str:
+    return f"{spec.get('machine', '')}, {spec.get('cpus', '?')} CPUs, {spec.get('platform', '')}"
 
 
 def _first_sentence(text: str) -> str:
@@ -149,7 +158,7 @@ def _gallery_section(merged: dict, out: Path) -> list[str]:
         return []
     parts = ["<h2>Example matches</h2><p class='note'>For some queries of the ranked protocol: the query, the "
              "database frame each adapter matched, and the true database frame (the middle one of the true "
-             "matches). Green: correct, red: wrong.</p>"]
+             "matches). Green: correct, red: wrong.</p>", "<div class='gallery'>"]
     for bundle, item in entries:
         label = merged["adapters"][item["adapter"]]["label"]
         verdict = "correct" if item["correct"] else "wrong"
@@ -158,7 +167,7 @@ def _gallery_section(merged: dict, out: Path) -> list[str]:
                          for role, name in zip(("query", "matched", "true"), item["images"]))
         parts.append(f"<div class='match {verdict}'>{images}<p>{e(label)}, pair {e(item['pair'])}, query "
                      f"{item['query']}: {verdict}</p></div>")
-    return parts
+    return parts + ["</div>"]
 
 
 def _pareto_section(merged: dict, board: pd.DataFrame, out: Path, name: str) -> list[str]:
@@ -242,27 +251,34 @@ def benchmark_page(name: str, merged: dict, out: Path) -> tuple[pd.DataFrame, di
     attrs = []
     if not board.empty:
         shown.insert(1, "family", [merged["adapters"][a]["family"] for a in board["adapter"]])
-        shown["machine"] = [merged["origin"][a].meta["provenance"]["machine"].get("processor", "")
-                            for a in board["adapter"]]
-        shown["command"] = [_regenerate(bench, a, pairs, commit=merged["origin"][a].meta["provenance"]["git_commit"],
-                                        definition=merged["origin"][a].meta["provenance"].get("definition", ""))
-                            for a in board["adapter"]]
         shown = shown.drop(columns=["adapter"]).rename(columns={"label": "adapter"})
         attrs = [{"data-family": merged["adapters"][a]["family"]} for a in board["adapter"]]
+        regenerate = pd.DataFrame({
+            "rank": board["rank"], "adapter": board["label"],
+            "machine": [_machine(merged["origin"][a].meta["provenance"]["machine"]) for a in board["adapter"]],
+            "command": [_regenerate(bench, a, pairs, commit=merged["origin"][a].meta["provenance"]["git_commit"],
+                                    definition=merged["origin"][a].meta["provenance"].get("definition", ""))
+                        for a in board["adapter"]]})
+    else:
+        regenerate = pd.DataFrame()
     families = sorted({spec["family"] for spec in merged["adapters"].values()})
     body = [f"<p>{e(p)}</p>" for p in bench["description"].strip().split("\n\n")]
     body.append(f"<p class='note'>Dataset {e(bench['dataset'])}; ranked protocol {e(protocol)} (pairs "
                 f"{e(', '.join(pairs))}). Every number is defined in docs/metrics.md of placebench.</p>")
     body.append("<h2>Leaderboard</h2>")
     body.append("<p class='note'>Means over the pairs on the full images, ranked by AUC-PR; brackets are "
-                f"{settings.level:.0%} block-bootstrap intervals over places. Click a column to sort by it. "
-                "'command' regenerates the row.</p>")
+                f"{settings.level:.0%} block-bootstrap intervals over places; 'differs from next': paired "
+                "bootstrap test of AUC-PR against the next rank, Holm-corrected. Click a column to sort by it.</p>")
     body.append("<label>Adapter family: <select class='family-filter' data-table='leaderboard'><option value=''>all"
                 "</option>" + "".join(f"<option value='{e(f)}'>{e(f)}</option>" for f in families) + "</select></label>")
     body.append(_table(shown, table_id="leaderboard", sortable=True, row_attrs=attrs))
     if unranked:
         body.append("<p class='note'>Not ranked (viewpoint-test results missing): " + "; ".join(
             f"{e(merged['adapters'][a]['label'])}: {e(', '.join(v))}" for a, v in sorted(unranked.items())) + "</p>")
+    if not regenerate.empty:
+        body += ["<h3>Regenerating each row</h3><p class='note'>The commit and the command that recompute the row's "
+                 "matches and tables, and the machine its results (and costs) come from.</p>",
+                 _table(regenerate, table_id="regenerate")]
     crops = report.crop_shift_table(metrics, protocol=protocol)
     report._crop_figure(crops, path=out / "crop_shift.png", title=f"viewpoint test ({protocol})")
     body += ["<h2>Viewpoint test</h2>", "<img src='crop_shift.png' alt='recall@1 against the query crop shift'>",

@@ -15,8 +15,10 @@ code,pre{font-size:85%;background:#f4f4f4;overflow-wrap:anywhere;white-space:pre
 .frames{display:flex;flex-wrap:wrap;gap:8px}
 .frames figure{margin:0;text-align:center;font-size:80%}
 .frames img{width:192px;image-rendering:pixelated}
+.gallery{display:grid;grid-template-columns:repeat(auto-fill,minmax(540px,1fr));gap:4px}
 .match{display:flex;gap:6px;align-items:flex-start;margin:4px 0;padding:4px;border:1px solid #ccc}
 .match.correct{border-color:#2a2}.match.wrong{border-color:#c22}
+.match figure{margin:0;text-align:center;font-size:80%}
 .match img{width:128px;image-rendering:pixelated}
 .note{color:#555;font-size:90%}
 """
