@@ -76,12 +76,18 @@ def test_hog_on_a_crop_smaller_than_a_block_names_the_adapter(pair, tmp_path):
     assert not out.exists()
 
 
-def test_zero_byte_png_is_named(pair, tmp_path):
+@pytest.mark.parametrize("make, fault", [
+    (lambda path: path.write_bytes(b""), "is an empty file (0 bytes)"),
+    (lambda path: path.mkdir(), "is a directory, not an image"),
+    (lambda path: path.symlink_to(path.parent / "gone.png"), "is a broken symbolic link"),
+    (lambda path: os.mkfifo(path), "is not a regular file"),
+])
+def test_a_bad_entry_in_an_image_folder_is_named(pair, tmp_path, make, fault):
     db = tmp_path / "db"
     shutil.copytree(pair[0], db)
-    (db / "frame999.png").write_bytes(b"")
+    make(db / "frame999.png")
     result = run_cli("match", "sad", str(db), str(pair[1]), "-o", str(tmp_path / "m.csv"))
-    assert_refused(result, str(db / "frame999.png"), "empty file", code=1)
+    assert_refused(result, str(db / "frame999.png"), fault, code=1)
     assert not (tmp_path / "m.csv").exists()
 
 
