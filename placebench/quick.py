@@ -32,7 +32,7 @@ def ground_truth_spec(*, ground_truth: Path | None, fmt: str | None, tolerance_f
         raise ValueError("give either a ground-truth file or a frame-sync tolerance")
     if tolerance_frames is not None:
         return {"kind": "frame_sync", "tolerance_frames": int(tolerance_frames)}
-    ground_truth = Path(ground_truth).resolve()
+    ground_truth = Path(os.path.abspath(ground_truth))  # absolute as given: errors name the user's path
     if not ground_truth.is_file():
         raise InputError(ground_truth, "ground-truth file not found")
     fmt = fmt or FORMATS_BY_SUFFIX.get(ground_truth.suffix.lower())
@@ -51,10 +51,10 @@ def quick_benchmark(db_dir: Path, query_dir: Path, *, ground_truth: dict, adapte
     return {
         "name": NAME,
         "title": f"{Path(db_dir).name} against {Path(query_dir).name}",
-        "description": f"Database {Path(db_dir).resolve()}, query {Path(query_dir).resolve()}.",
+        "description": f"Database {Path(os.path.abspath(db_dir))}, query {Path(os.path.abspath(query_dir))}.",
         "dataset": NAME,
-        "traversals": {"db": {"images": str(Path(db_dir).resolve()), "order": order},
-                       "query": {"images": str(Path(query_dir).resolve()), "order": order}},
+        "traversals": {"db": {"images": str(Path(os.path.abspath(db_dir))), "order": order},
+                       "query": {"images": str(Path(os.path.abspath(query_dir))), "order": order}},
         "ground_truth": ground_truth,
         "protocols": {PROTOCOL: {"kind": "season_pairs", "pairs": [["db", "query"]], "ranked": True}},
         "adapters": list(adapters),
