@@ -22,7 +22,7 @@ from placebench.benchmark import Benchmark, Case, fps_of
 from placebench.cases import CaseData, alternate_split_positions, frames_of_fraction, write_case
 from placebench.errors import InputError
 from placebench.frametable import read_frame_table, write_frame_table
-from placebench.groundtruth import GroundTruth, by_frame_sync, by_position, from_pairs
+from placebench.groundtruth import by_frame_sync, by_position, from_pairs
 from placebench.registry import display_label, make_adapter, output_name
 from placebench.views import apply_view
 

@@ -6,7 +6,6 @@ the same dataset copied from A) and C (SAD on a changed dataset: another seed).
 
 from __future__ import annotations
 
-import copy
 import functools
 import html
 import http.server
