@@ -67,6 +67,13 @@ class Benchmark:
     """Settings of the bootstrap intervals and paired tests (:class:`placebench.stats.BootstrapSettings`)."""
 
     @property
+    def has_soft_truth(self) -> bool:
+        """True when the ground truth has a soft set beside the hard one: a soft tolerance
+        (``soft_tolerance_frames``, ``soft_radius_m``) or a file that stores one (``vpr-tutorial``)."""
+        gt = self.ground_truth
+        return any(key in gt for key in SOFT_KEYS.values()) or gt.get("format") in SOFT_FORMATS
+
+    @property
     def adapter_outputs(self) -> tuple[str, ...]:
         """Stable output names of the adapters, in definition order."""
         return tuple(output_name(spec) for spec in self.adapters)
@@ -157,6 +164,12 @@ def present_traversals(bench: Benchmark, data_dir: str | Path) -> tuple[Benchmar
     return dataclasses.replace(bench, traversals=traversals, protocols=protocols), absent
 
 
+#: The hard tolerance of each kind of ground truth and the name of its soft one.
+SOFT_KEYS = {"frame_sync": "soft_tolerance_frames", "position": "soft_radius_m", "utm": "soft_radius_m"}
+HARD_KEYS = {"frame_sync": "tolerance_frames", "position": "radius_m", "utm": "radius_m"}
+#: Ground-truth file formats that store a soft set.
+SOFT_FORMATS = ("vpr-tutorial",)
+
 #: The rate token (and ``fps`` value) of every source frame, at the video's own rate.
 NATIVE = "native"
 
@@ -198,12 +211,19 @@ def load_benchmark(path: str | Path) -> Benchmark:
         raise InputError(path, f"invalid benchmark definition at {where}: {exc.message}") from exc
     frames = {"fps": 1, "width": 64, "height": 32, **raw.get("frames", {})}
     ground_truth = {"max_gap_s": 3, **raw["ground_truth"]}
+    traversals = raw["traversals"]
+    if ground_truth["kind"] == "utm":
+        from placebench.readers.utm import RADIUS_M
+
+        # UTM-named images carry no frame number: they are taken in file-name order
+        ground_truth = {"radius_m": RADIUS_M, **ground_truth}
+        traversals = {name: {"order": "name", **spec} for name, spec in traversals.items()}
     bench = Benchmark(
         name=raw["name"],
         title=raw["title"],
         description=raw.get("description", ""),
         dataset=raw["dataset"],
-        traversals=raw["traversals"],
+        traversals=traversals,
         frames=frames,
         ground_truth=ground_truth,
         protocols=raw["protocols"],
@@ -233,6 +253,18 @@ def _check_views(bench: Benchmark) -> None:
                                   "the viewpoint test")
 
 
+def _check_soft_tolerance(path: Path, gt: dict) -> None:
+    """A soft tolerance belongs to its kind of ground truth and is at least the hard one."""
+    soft_key, hard_key = SOFT_KEYS.get(gt["kind"]), HARD_KEYS.get(gt["kind"])
+    for key in sorted(set(SOFT_KEYS.values()) - {soft_key}):
+        if key in gt:
+            raise InputError(path, f"ground_truth of kind {gt['kind']!r} takes no {key}"
+                                   + (f" (its soft tolerance is {soft_key})" if soft_key else ""))
+    if soft_key in gt and hard_key in gt and gt[soft_key] < gt[hard_key]:
+        raise InputError(path, f"ground_truth {soft_key} {gt[soft_key]:g} is smaller than {hard_key} "
+                               f"{gt[hard_key]:g}: the soft set must hold the hard one")
+
+
 def _check_references(bench: Benchmark) -> None:
     path = bench.source
     gt = bench.ground_truth
@@ -246,6 +278,12 @@ def _check_references(bench: Benchmark) -> None:
         raise InputError(path, "ground_truth of kind 'frame_sync' needs tolerance_frames")
     if gt["kind"] == "pairs" and "file" not in gt:
         raise InputError(path, "ground_truth of kind 'pairs' needs file")
+    if gt["kind"] == "utm":
+        videos = [name for name, spec in bench.traversals.items() if "images" not in spec]
+        if videos:
+            raise InputError(path, f"ground_truth of kind 'utm' reads UTM-named images; traversal(s) "
+                                   f"{', '.join(videos)} are not image folders")
+    _check_soft_tolerance(path, gt)
     _check_views(bench)
     for case in bench.cases():
         if case.kind == "season_pairs" and case.db_traversal == case.query_traversal:

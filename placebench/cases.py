@@ -1,7 +1,8 @@
 """Evaluation cases on disk: the database frames, the query frames and their ground truth.
 
-A case folder holds ``db.parquet`` and ``query.parquet`` (frame tables) and ``gt.parquet``
-(ground truth, positions relative to those two tables).
+A case folder holds ``db.parquet`` and ``query.parquet`` (frame tables), ``gt.parquet``
+(ground truth, positions relative to those two tables) and ``soft.parquet`` (the soft ground
+truth, which holds the hard one; the hard one again where the benchmark has no soft tolerance).
 """
 
 from __future__ import annotations
@@ -19,15 +20,22 @@ from placebench.groundtruth import GroundTruth, write_ground_truth
 
 @dataclass(frozen=True)
 class CaseData:
+    """A case's frames and ground truth; ``soft`` (None: the same as ``gt``) holds every pair of ``gt``."""
+
     db: FrameTable
     query: FrameTable
     gt: GroundTruth
+    soft: GroundTruth | None = None
 
 
-def write_case(data: CaseData, *, db: str | Path, query: str | Path, gt: str | Path) -> None:
+def write_case(data: CaseData, *, db: str | Path, query: str | Path, gt: str | Path,
+               soft: str | Path | None = None) -> None:
+    """Write the case's files; ``soft`` is where its soft ground truth goes (``gt``'s pairs when it has none)."""
     write_frame_table(data.db, db)
     write_frame_table(data.query, query)
     write_ground_truth(data.gt, gt)
+    if soft is not None:
+        write_ground_truth(data.gt if data.soft is None else data.soft, soft)
 
 
 def alternate_split_positions(n_frames: int, *, step: int, offset: int) -> tuple[np.ndarray, np.ndarray]:

@@ -22,7 +22,7 @@ from placebench.benchmark import Benchmark, Case, fps_of
 from placebench.cases import CaseData, alternate_split_positions, frames_of_fraction, write_case
 from placebench.errors import InputError
 from placebench.frametable import read_frame_table, write_frame_table
-from placebench.groundtruth import by_frame_sync, by_position, from_pairs
+from placebench.groundtruth import by_frame_sync, from_pairs
 from placebench.registry import display_label, make_adapter, output_name
 from placebench.views import apply_view
 
@@ -101,12 +101,15 @@ def frame_positions(frames: str | Path, gps: str | Path, *, clock_at_video_start
 
 def build_case(bench: Benchmark, case: Case, *, db_frames: str | Path, query_frames: str | Path,
                db_positions: str | Path | None = None, query_positions: str | Path | None = None,
-               gt_file: str | Path | None = None,
-               out_db: str | Path, out_query: str | Path, out_gt: str | Path) -> None:
+               gt_file: str | Path | None = None, db_images: str | Path | None = None,
+               query_images: str | Path | None = None,
+               out_db: str | Path, out_query: str | Path, out_gt: str | Path, out_soft: str | Path | None = None) -> None:
     """Materialise one case: database and query frames and the ground truth between them.
 
     ``db_positions``/``query_positions`` are needed for ground truth by position, ``gt_file`` for
-    ground truth from a pairs file.
+    ground truth from a pairs file, ``db_images``/``query_images`` (the traversals' folders) for
+    ground truth from UTM-named images. ``out_soft`` receives the soft ground truth (the hard one
+    where the benchmark has no soft tolerance; an alternate-frame split has none).
     """
     if case.kind == "alternate_split":
         data = _alternate_case(case, read_frame_table(db_frames), source=bench.source)
@@ -115,10 +118,11 @@ def build_case(bench: Benchmark, case: Case, *, db_frames: str | Path, query_fra
         for table, path in ((db, db_frames), (query, query_frames)):
             if len(table) == 0:
                 raise InputError(path, "traversal has no frames")
-        db, truth = _pair_ground_truth(bench, db, query, db_positions=db_positions, query_positions=query_positions,
-                                       gt_file=gt_file)
-        data = CaseData(db, query, truth)
-    write_case(data, db=out_db, query=out_query, gt=out_gt)
+        db, truth, soft = _pair_ground_truth(bench, db, query, db_positions=db_positions,
+                                             query_positions=query_positions, gt_file=gt_file,
+                                             images=(db_images, query_images))
+        data = CaseData(db, query, truth, soft)
+    write_case(data, db=out_db, query=out_query, gt=out_gt, soft=out_soft)
 
 
 def _alternate_case(case: Case, table, *, source) -> CaseData:
@@ -170,19 +174,26 @@ def _split_by_frame_number(frame_index: np.ndarray, *, step: int, offset: int, s
     return db_pos[keep] - first, query_pos[keep] - first
 
 
-def _pair_ground_truth(bench, db, query, *, db_positions, query_positions, gt_file):
-    """(database table, ground truth) of a season pair. With ground truth by position the database
-    keeps only its frames that have a position: a match to a frame of unknown place could be
-    neither right nor wrong, so no adapter is offered one (how many were left out is counted)."""
+def _pair_ground_truth(bench, db, query, *, db_positions, query_positions, gt_file, images=(None, None)):
+    """(database table, hard ground truth, soft ground truth) of a season pair. With ground truth
+    by position the database keeps only its frames that have a position: a match to a frame of
+    unknown place could be neither right nor wrong, so no adapter is offered one (how many were
+    left out is counted). Without a soft tolerance the soft truth is the hard one."""
+    from placebench.softtruth import frame_sync_hard_soft, position_hard_soft
+
     spec = bench.ground_truth
     if spec["kind"] == "frame_sync":
         _check_same_frames(db, query)
-        return db, by_frame_sync(db.frame_index, query.frame_index, tolerance_frames=int(spec["tolerance_frames"]))
+        truth = frame_sync_hard_soft(db.frame_index, query.frame_index, tolerance_frames=int(spec["tolerance_frames"]),
+                                     soft_tolerance_frames=spec.get("soft_tolerance_frames"))
+        return db, truth.hard, truth.soft
     if spec["kind"] == "pairs":
-        from placebench.gtfiles import read_pairs_file
-
-        return db, read_pairs_file(gt_file, fmt=spec.get("format", "csv"), n_db=len(db), n_query=len(query),
-                                   out_of_range=spec.get("out_of_range", "refuse"))
+        return (db, *_pairs_file_truth(spec, gt_file, n_db=len(db), n_query=len(query)))
+    if spec["kind"] == "utm":
+        db_xy, query_xy = _utm_xy(bench, images, tables=(db, query))
+        truth = position_hard_soft(db_xy, query_xy, radius_m=float(spec["radius_m"]),
+                                   soft_radius_m=spec.get("soft_radius_m"))
+        return db, truth.hard, truth.soft
     from placebench.gps import local_xy
 
     db_pos = pd.read_parquet(db_positions)
@@ -195,9 +206,44 @@ def _pair_ground_truth(bench, db, query, *, db_positions, query_positions, gt_fi
     query_xy = np.column_stack(
         local_xy(query_pos["lat_deg"].to_numpy(), query_pos["lon_deg"].to_numpy(), origin_deg=origin))
     placed = np.flatnonzero(np.isfinite(db_xy).all(axis=1))
-    truth = by_position(db_xy[placed], query_xy, radius_m=float(spec["radius_m"]))
-    counts = {**truth.counts, "db_without_position": int(len(db_xy) - len(placed))}
-    return db.select(placed), dataclasses.replace(truth, counts=counts)
+    truth = position_hard_soft(db_xy[placed], query_xy, radius_m=float(spec["radius_m"]),
+                               soft_radius_m=spec.get("soft_radius_m"))
+    extra = {"db_without_position": int(len(db_xy) - len(placed))}
+    hard, soft = (dataclasses.replace(t, counts={**t.counts, **extra}) for t in (truth.hard, truth.soft))
+    return db.select(placed), hard, soft
+
+
+def _pairs_file_truth(spec, gt_file, *, n_db: int, n_query: int):
+    """(hard, soft) ground truth of a pairs file; soft from the files that store it (the VPR tutorial's GTsoft)."""
+    if spec.get("format") == "vpr-tutorial":
+        from placebench.readers.tutorial import read_tutorial_npz
+
+        truth = read_tutorial_npz(gt_file, n_db=n_db, n_query=n_query)
+        return truth.hard, truth.soft
+    from placebench.gtfiles import read_pairs_file
+
+    hard = read_pairs_file(gt_file, fmt=spec.get("format", "csv"), n_db=n_db, n_query=n_query,
+                           out_of_range=spec.get("out_of_range", "refuse"))
+    return hard, hard
+
+
+def _utm_xy(bench, images, *, tables):
+    """UTM (east, north) of the database and query frames, from their folders' image names."""
+    from placebench.readers.utm import utm_positions
+
+    found = []
+    for folder, table, name in zip(images, tables, ("database", "query"), strict=True):
+        if folder is None:
+            raise InputError(bench.source, f"ground truth of kind 'utm' needs the {name} image folder")
+        xy, zone = utm_positions(folder, order=table.recipe.get("order", "name"))
+        if len(xy) != len(table):
+            raise InputError(folder, f"has {len(xy)} UTM-named images, its frame table {len(table)} frames")
+        found.append((xy, zone))
+    (db_xy, db_zone), (query_xy, query_zone) = found
+    if db_zone != query_zone:
+        raise InputError(images[1], f"images are in UTM zone {query_zone}, the database's ({images[0]}) in "
+                                    f"{db_zone}; distances across zones are not in metres")
+    return db_xy, query_xy
 
 
 def _check_same_frames(db, query) -> None:
@@ -315,18 +361,26 @@ def read_matches(path: str | Path) -> Matches:
 
 
 def evaluate(gt: str | Path, *, runs: list[dict], labels: dict[str, str], out_metrics: str | Path,
-             out_curves: str | Path, out_queries: str | Path | None = None, query: str | Path | None = None) -> None:
+             out_curves: str | Path, out_queries: str | Path | None = None, query: str | Path | None = None,
+             soft: str | Path | None = None) -> None:
     """Metrics of every adapter and view on one case, their PR curves and (``out_queries``) the
     per-query outcomes that the report's intervals and paired tests resample.
 
     ``runs`` lists one dict per matches file: ``adapter``, ``label``, ``view`` and ``path``;
     ``labels`` (benchmark, protocol, pair) are copied into every row. With ``query`` (the case's
     query frames) the per-query outcomes also hold each query's conditions (:mod:`placebench.conditions`).
+    With ``soft`` (the case's soft ground truth) a match in it but not in ``gt`` is neither correct
+    nor wrong (docs/metrics.md, "Soft ground truth"): the rows then count such matches
+    (``n_soft_only``) and the per-query outcomes mark them (``soft_only``).
     """
     from placebench.conditions import query_conditions
     from placebench.groundtruth import read_ground_truth
 
     truth = read_ground_truth(gt)
+    soft_truth = None if soft is None else read_ground_truth(soft)
+    if soft_truth is not None and (soft_truth.n_db, soft_truth.n_query) != (truth.n_db, truth.n_query):
+        raise InputError(soft, f"is {soft_truth.n_db} x {soft_truth.n_query}, the ground truth {gt} is "
+                               f"{truth.n_db} x {truth.n_query}")
     conditions = {}
     if query is not None:
         images = read_frame_table(query).images
@@ -341,14 +395,20 @@ def evaluate(gt: str | Path, *, runs: list[dict], labels: dict[str, str], out_me
         if len(found) != truth.n_query:
             raise InputError(run["path"], f"has {len(found)} queries, the ground truth {gt} has {truth.n_query}")
         keys = {**labels, "adapter": run["adapter"], "label": run["label"], "view": run["view"]}
-        result = metrics.outcomes(found, truth)
-        rows.append({**keys, **metrics.summarise_outcomes(result),
-                     "n_db_without_position": float(truth.counts.get("db_without_position", 0))})
+        result = metrics.outcomes(found, truth, soft=soft_truth)
+        row = {**keys, **metrics.summarise_outcomes(result),
+               "n_db_without_position": float(truth.counts.get("db_without_position", 0))}
+        if soft_truth is not None:
+            row["n_soft_only"] = float(np.count_nonzero(result.soft_only & result.known))
+        rows.append(row)
         curve = metrics.pr_curve_of(result)
         curves.append(pd.DataFrame({**keys, "threshold": curve.threshold, "precision": curve.precision,
                                     "recall": curve.recall}))
         per_query.append(outcomes_frame(result, keys=keys).assign(**conditions))
-    write_table(pd.DataFrame(rows), out_metrics, metadata={"ground_truth": truth.kind, "tolerance": truth.tolerance})
+    meta = {"ground_truth": truth.kind, "tolerance": truth.tolerance}
+    if soft_truth is not None:
+        meta["soft_tolerance"] = soft_truth.tolerance
+    write_table(pd.DataFrame(rows), out_metrics, metadata=meta)
     write_table(pd.concat(curves, ignore_index=True) if curves else pd.DataFrame(), out_curves)
     if out_queries is not None:
         write_table(pd.concat(per_query, ignore_index=True) if per_query else pd.DataFrame(), out_queries)
@@ -362,14 +422,21 @@ def outcomes_frame(found: metrics.Outcomes, *, keys: dict) -> pd.DataFrame:
     columns = {**keys, "query": np.arange(len(found), dtype=np.int64)}
     columns.update({name: getattr(found, name) for name in OUTCOME_COLUMNS})
     columns["depth"] = np.full(len(found), found.depth, np.int64)
+    if found.soft_only is not None:
+        columns[SOFT_ONLY] = found.soft_only
     return pd.DataFrame(columns)
+
+
+#: The per-query outcomes' column marking soft-only matches (only with soft ground truth).
+SOFT_ONLY = "soft_only"
 
 
 def outcomes_of_frame(frame: pd.DataFrame) -> metrics.Outcomes:
     """Inverse of :func:`outcomes_frame` for the rows of one run, in query order."""
     frame = frame.sort_values("query", kind="stable")
+    soft_only = frame[SOFT_ONLY].to_numpy(bool) if SOFT_ONLY in frame.columns else None
     return metrics.Outcomes(**{name: frame[name].to_numpy() for name in OUTCOME_COLUMNS},
-                            depth=int(frame["depth"].iloc[0]) if len(frame) else 1)
+                            depth=int(frame["depth"].iloc[0]) if len(frame) else 1, soft_only=soft_only)
 
 
 def collect(parts: list[str | Path], *, out_parquet: str | Path, out_csv: str | Path | None = None) -> None:

@@ -498,14 +498,35 @@ def _html(title: str, sections: list[Section]) -> str:
 
 
 def _describe_ground_truth(bench: Benchmark) -> str:
+    text = _describe_hard_truth(bench)
+    if bench.has_soft_truth:
+        text += (f"; soft ground truth: {_describe_soft_truth(bench)} — a match in the soft set but not the hard one "
+                 "is neither correct nor a false positive: it is left out of precision and match accuracy, and "
+                 "recall is unchanged (docs/metrics.md)")
+    return text
+
+
+def _describe_hard_truth(bench: Benchmark) -> str:
     spec = bench.ground_truth
     if spec["kind"] == "position":
         return (f"a database frame is a true match of a query frame when their GPS positions (interpolated to the "
                 f"frame times, never across gaps longer than {spec['max_gap_s']:g} s) lie within "
                 f"{spec['radius_m']:g} m")
+    if spec["kind"] == "utm":
+        return (f"a database image is a true match of a query image when the UTM positions in their names lie "
+                f"within {spec['radius_m']:g} m")
     if spec["kind"] == "pairs":
         return f"the true pairs listed in {spec['file']} (converted from format {spec.get('format', 'csv')})"
     return f"same frame index within ±{spec['tolerance_frames']} frames (frame-synchronised recordings)"
+
+
+def _describe_soft_truth(bench: Benchmark) -> str:
+    spec = bench.ground_truth
+    if "soft_tolerance_frames" in spec:
+        return f"same frame index within ±{spec['soft_tolerance_frames']} frames"
+    if "soft_radius_m" in spec:
+        return f"positions within {spec['soft_radius_m']:g} m"
+    return f"the soft set of {spec['file']} (GTsoft)"
 
 
 def _protocol_text(bench: Benchmark, protocol: str) -> str:

@@ -66,10 +66,20 @@ def utm_of_name(path: str | Path) -> tuple[float, float, str]:
     return east, north, f"{fields[3]}{fields[4]}"
 
 
-def _folder(folder: Path) -> tuple[list[Path], np.ndarray, set[str]]:
-    files = image_files(folder, order="name")
+def _folder(folder: Path, order: str = "name") -> tuple[list[Path], np.ndarray, set[str]]:
+    files = image_files(folder, order=order)
     parsed = [utm_of_name(f) for f in files]
     return files, np.array([(e, n) for e, n, _ in parsed], dtype=np.float64), {z for _, _, z in parsed}
+
+
+def utm_positions(folder: str | Path, *, order: str = "name") -> tuple[np.ndarray, str]:
+    """UTM (east, north) metres, float64 (n, 2), of the images of ``folder`` in ``order`` (that of
+    :func:`~placebench.images.image_files`), and their one UTM zone."""
+    folder = Path(folder)
+    _, xy, zones = _folder(folder, order)
+    if len(zones) != 1:
+        raise InputError(folder, f"images name several UTM zones ({', '.join(sorted(zones))}); use one zone")
+    return xy, zones.pop()
 
 
 def read_utm_set(root: str | Path, *, radius_m: float = RADIUS_M, soft_radius_m: float | None = None) -> UtmSet:

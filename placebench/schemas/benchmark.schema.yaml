@@ -53,21 +53,35 @@ properties:
     additionalProperties: false
     required: [kind]
     properties:
-      kind: {enum: [position, frame_sync, pairs]}
+      kind:
+        enum: [position, frame_sync, pairs, utm]
+        description: >
+          position: GPS logs; frame_sync: the same frame index; pairs: a ground-truth file; utm: the
+          UTM coordinates in the image names (@UTM_east@UTM_north@zone@letter@...@.jpg)
       file: {type: string, description: "pairs: ground-truth file, relative to the dataset folder"}
       format:
         enum: [csv, corridor-npy, vpr-bench, vpr-tutorial]
         description: >
           pairs: `csv` (query_index,db_index rows), the Corridor dataset's pickled array, VPR-Bench's
-          ground_truth_new.npy or the VPR tutorial's GT.npz (its GThard set)
+          ground_truth_new.npy or the VPR tutorial's GT.npz (GThard the hard set, GTsoft the soft one)
       out_of_range:
         enum: [refuse, clip]
         description: >
           vpr-bench: a reference index outside the database is refused (default) or dropped with a
           counted warning
-      radius_m: {type: number, exclusiveMinimum: 0}
+      radius_m: {type: number, exclusiveMinimum: 0, description: "position, utm (default 25): the hard radius"}
+      soft_radius_m:
+        type: number
+        exclusiveMinimum: 0
+        description: >
+          position, utm: the soft radius (at least radius_m); a match within it but not within
+          radius_m is neither correct nor a false positive (docs/metrics.md, "Soft ground truth")
       max_gap_s: {type: number, exclusiveMinimum: 0, default: 3}
       tolerance_frames: {type: integer, minimum: 0}
+      soft_tolerance_frames:
+        type: integer
+        minimum: 0
+        description: frame_sync, the soft tolerance (at least tolerance_frames), as soft_radius_m
   protocols:
     type: object
     minProperties: 1

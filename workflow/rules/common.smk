@@ -125,6 +125,19 @@ def case_inputs(wildcards):
         inputs["query_positions"] = base.format(kind="positions", traversal=case.query_traversal)
     if case.kind == "season_pairs" and bench.ground_truth["kind"] == "pairs":
         inputs["gt_file"] = str(data_dir(bench) / bench.ground_truth["file"])
+    if case.kind == "season_pairs" and bench.ground_truth["kind"] == "utm":
+        for side, traversal in (("db_images", case.db_traversal), ("query_images", case.query_traversal)):
+            inputs[side] = str(data_dir(bench) / bench.traversals[traversal]["images"])
+    return inputs
+
+
+def evaluate_inputs(wildcards):
+    """A case's ground truth, queries and matches, and its soft ground truth where the benchmark has one."""
+    bench = BENCHMARKS[wildcards.benchmark]
+    case = f"results/cases/{bench.name}/{wildcards.protocol}/{wildcards.pair}"
+    inputs = {"gt": f"{case}/gt.parquet", "query": f"{case}/query.parquet", "matches": case_matches(wildcards)}
+    if bench.has_soft_truth:
+        inputs["soft"] = f"{case}/soft.parquet"
     return inputs
 
 

@@ -3,9 +3,7 @@
 
 rule evaluate:
     input:
-        gt="results/cases/{benchmark}/{protocol}/{pair}/gt.parquet",
-        query="results/cases/{benchmark}/{protocol}/{pair}/query.parquet",
-        matches=case_matches,
+        unpack(evaluate_inputs),
     output:
         metrics="results/metrics/{benchmark}/{protocol}/{pair}.metrics.parquet",
         curves="results/metrics/{benchmark}/{protocol}/{pair}.curves.parquet",
@@ -21,7 +19,7 @@ rule evaluate:
         "logs/metrics/{benchmark}/{protocol}/{pair}.log",
     run:
         evaluate(input.gt, runs=params.runs, labels=params.labels, out_metrics=output.metrics,
-                 out_curves=output.curves, out_queries=output.queries, query=input.query)
+                 out_curves=output.curves, out_queries=output.queries, query=input.query, soft=input.get("soft"))
 
 
 rule collect_metrics:
