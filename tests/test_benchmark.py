@@ -89,3 +89,48 @@ def test_offsets_must_be_whole_frames():
     assert frames_of_fraction(36, Fraction(5, 6), source="b.yaml") == 30
     with pytest.raises(InputError, match="12.5 frames"):
         frames_of_fraction(75, Fraction(1, 6), source="b.yaml")
+
+
+IMAGES = {"db": {"images": "db"}, "query": {"images": "query"}}
+IMAGE_PAIR = {"traversals": IMAGES, "protocols": {"p": {"kind": "season_pairs", "pairs": [["db", "query"]]}}}
+
+
+@pytest.mark.parametrize(
+    "ground_truth, message",
+    [
+        ({"kind": "position", "radius_m": 10, "soft_radius_m": 5},
+         "soft_radius_m 5 is smaller than radius_m 10: the soft set must hold the hard one"),
+        ({"kind": "position", "radius_m": 10, "soft_tolerance_frames": 2},
+         "kind 'position' takes no soft_tolerance_frames \\(its soft tolerance is soft_radius_m\\)"),
+        ({"kind": "pairs", "file": "gt.csv", "soft_radius_m": 30}, "kind 'pairs' takes no soft_radius_m"),
+        ({"kind": "frame_sync", "tolerance_frames": 2, "soft_tolerance_frames": 1},
+         "soft_tolerance_frames 1 is smaller than tolerance_frames 2"),
+        ({"kind": "utm", "soft_radius_m": 20}, "soft_radius_m 20 is smaller than radius_m 25"),
+    ],
+)
+def test_bad_soft_tolerances_name_the_file(tmp_path, ground_truth, message):
+    traversals = BASE["traversals"] if ground_truth["kind"] == "position" else IMAGES
+    path = write(tmp_path, {**BASE, **IMAGE_PAIR, "traversals": traversals, "ground_truth": ground_truth})
+    with pytest.raises(InputError, match=message) as info:
+        load_benchmark(path)
+    assert str(path) in str(info.value)
+
+
+def test_soft_truth_is_declared_by_a_soft_tolerance_or_a_file_that_has_one(tmp_path):
+    def bench(ground_truth):
+        return load_benchmark(write(tmp_path, {**BASE, **IMAGE_PAIR, "ground_truth": ground_truth}))
+
+    assert not bench({"kind": "frame_sync", "tolerance_frames": 2}).has_soft_truth
+    assert bench({"kind": "frame_sync", "tolerance_frames": 2, "soft_tolerance_frames": 2}).has_soft_truth
+    assert bench({"kind": "pairs", "file": "GT.npz", "format": "vpr-tutorial"}).has_soft_truth
+    assert not bench({"kind": "pairs", "file": "gt.npy", "format": "vpr-bench"}).has_soft_truth
+
+
+def test_utm_ground_truth_reads_image_folders_in_name_order_within_25_m(tmp_path):
+    bench = load_benchmark(write(tmp_path, {**BASE, **IMAGE_PAIR, "ground_truth": {"kind": "utm"}}))
+    assert bench.ground_truth["radius_m"] == 25
+    assert {spec["order"] for spec in bench.traversals.values()} == {"name"}
+    path = write(tmp_path, {**BASE, "ground_truth": {"kind": "utm"}})
+    with pytest.raises(InputError, match="traversal\\(s\\) summer, winter are not image folders") as info:
+        load_benchmark(path)
+    assert str(path) in str(info.value)

@@ -187,6 +187,57 @@ def test_utm_mixed_zones_are_refused(tmp_path):
         read_utm_set(tmp_path)
 
 
+def utm_case(tmp_path, *, query_zone="10@S", bad_name=None):
+    """build_case of a benchmark with ground truth of kind utm on folders made here."""
+    import yaml
+
+    from placebench.benchmark import load_benchmark
+    from placebench.frametable import write_frame_table
+    from placebench.images import read_image_folder
+    from placebench.pipeline import build_case
+
+    utm_image(tmp_path / "data" / "database", 1000, 5000)
+    utm_image(tmp_path / "data" / "database", 1040, 5000)
+    utm_image(tmp_path / "data" / "queries", 1010, 5000, zone=query_zone)
+    if bad_name:
+        cv2.imwrite(str(tmp_path / "data" / "queries" / bad_name), np.full((8, 8), 100, np.uint8))
+    definition = tmp_path / "utm.yaml"
+    definition.write_text(yaml.safe_dump({
+        "name": "utm", "title": "utm", "dataset": "utm", "adapters": ["sad"],
+        "traversals": {"database": {"images": "database"}, "queries": {"images": "queries"}},
+        "ground_truth": {"kind": "utm", "soft_radius_m": 30},
+        "protocols": {"p": {"kind": "season_pairs", "pairs": [["database", "queries"]]}}}))
+    bench = load_benchmark(definition)
+    frames = {}
+    for name in ("database", "queries"):
+        frames[name] = tmp_path / f"{name}.parquet"
+        write_frame_table(read_image_folder(tmp_path / "data" / name, size=(64, 32), order="name"), frames[name])
+    out = {key: tmp_path / "case" / f"{key}.parquet" for key in ("db", "query", "gt", "soft")}
+    build_case(bench, bench.cases()[0], db_frames=frames["database"], query_frames=frames["queries"],
+               db_images=tmp_path / "data" / "database", query_images=tmp_path / "data" / "queries",
+               out_db=out["db"], out_query=out["query"], out_gt=out["gt"], out_soft=out["soft"])
+    return out
+
+
+def test_utm_case_has_hard_and_soft_truth(tmp_path):
+    from placebench.groundtruth import read_ground_truth
+
+    out = utm_case(tmp_path)
+    # the query at 1010 m east: database 1000 (10 m) within 25 m, 1040 (30 m) within the soft 30 m only
+    assert pairs(read_ground_truth(out["gt"])) == [(0, 0)]
+    assert pairs(read_ground_truth(out["soft"])) == [(0, 0), (0, 1)]
+
+
+def test_utm_case_errors_name_the_file(tmp_path):
+    with pytest.raises(InputError, match="not @UTM_east@UTM_north") as info:
+        utm_case(tmp_path / "a", bad_name="image001.jpg")
+    assert "image001.jpg" in str(info.value)
+    with pytest.raises(InputError, match="UTM zone 11S, the database's") as info:
+        utm_case(tmp_path / "b", query_zone="11@S")
+    assert str(tmp_path / "b" / "data" / "queries") in str(info.value)
+    assert not (tmp_path / "a" / "case").exists() and not (tmp_path / "b" / "case").exists()
+
+
 # -- hard and soft tolerances of the rules ------------------------------------------------------
 
 
