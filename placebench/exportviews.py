@@ -45,10 +45,13 @@ def _case_tables(bench: Benchmark, case, *, data_dir: Path, work: Path):
                                 card=card, max_gap_s=bench.ground_truth["max_gap_s"],
                                 out=str(positions[traversal]))
     gt_file = data_dir / bench.ground_truth["file"] if bench.ground_truth["kind"] == "pairs" else None
+    folders = {t: data_dir / bench.traversals[t]["images"] if "images" in bench.traversals[t] else None
+               for t in (case.db_traversal, case.query_traversal)}
     out = {side: work / f"case-{side}.parquet" for side in ("db", "query", "gt")}
     build_case(bench, case, db_frames=frames[case.db_traversal], query_frames=frames[case.query_traversal],
                db_positions=positions.get(case.db_traversal), query_positions=positions.get(case.query_traversal),
-               gt_file=gt_file, out_db=out["db"], out_query=out["query"], out_gt=out["gt"])
+               gt_file=gt_file, db_images=folders[case.db_traversal], query_images=folders[case.query_traversal],
+               out_db=out["db"], out_query=out["query"], out_gt=out["gt"])
     return read_frame_table(out["db"]).images, read_frame_table(out["query"]).images
 
 
