@@ -145,6 +145,12 @@ def test_per_query_outcomes_mark_the_soft_only_matches(project):
     full = queries[(queries["adapter"] == "sad") & (queries["view"] == FULL)].sort_values("query")
     assert full["soft_only"].tolist() == [False] * 6 + [True] * 3 + [False] * 3
     assert full["correct"].tolist() == [True] * 6 + [False] * 6
+    # what the report's intervals and paired tests resample: the same soft-aware figures
+    from placebench.metrics import summarise_outcomes
+    from placebench.pipeline import outcomes_of_frame
+
+    again = summarise_outcomes(outcomes_of_frame(full))
+    assert again["match_accuracy"] == pytest.approx(6 / 9) and again["auc_pr"] == pytest.approx(6 / 9 * 6 / 12)
     hard = pd.read_parquet(project / "results" / "tables" / "sync-hard" / "queries.parquet")
     assert "soft_only" not in hard.columns
 
@@ -174,3 +180,67 @@ def test_cases_hold_the_soft_truth(project):
     for q, e in enumerate(east):
         assert hard.true_matches(q).tolist() == [i for i, d in enumerate(DB_EAST) if abs(d - e) <= 25]
         assert soft.true_matches(q).tolist() == [i for i, d in enumerate(DB_EAST) if abs(d - e) <= 40]
+
+
+# -- Gardens Point through the VPR tutorial's GT.npz ------------------------------------------
+
+GP_TOLERANCE = 8  # the data's README: GTsoft holds the pairs within 8 frames, GThard the identity
+GP_PAIR = ("day_right", "night_right")  # the tutorial's database and query
+
+
+def gardens_definition(name, ground_truth):
+    return {**definition(name, "gardens-point", GP_PAIR, ground_truth), "adapters": ["sad", "hog"]}
+
+
+GARDENS = {
+    "gp-hard": gardens_definition("gp-hard", {"kind": "frame_sync", "tolerance_frames": 0}),
+    "gp-tutorial": gardens_definition("gp-tutorial", {"kind": "pairs", "file": "ground-truth/vpr-tutorial_GT.npz",
+                                                      "format": "vpr-tutorial"}),
+    "gp-sync-soft": gardens_definition("gp-sync-soft", {"kind": "frame_sync", "tolerance_frames": 0,
+                                                        "soft_tolerance_frames": GP_TOLERANCE}),
+}
+
+
+@pytest.fixture(scope="module")
+def gardens(shared_dir, tmp_path_factory):
+    root = tmp_path_factory.mktemp("gardens-soft")
+    (root / "config").mkdir()
+    (root / "benchmarks").mkdir()
+    for name, spec in GARDENS.items():
+        (root / "benchmarks" / f"{name}.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
+    config = {"benchmarks": [f"benchmarks/{name}.yaml" for name in GARDENS],
+              "data": {"gardens-point": str(shared_dir / "data" / "gardens-point-walking")}, "reports": "reports"}
+    (root / "config" / "config.yaml").write_text(yaml.safe_dump(config))
+    result = snakemake(root, "all")
+    assert result.returncode == 0, result.stderr[-4000:]
+    return root
+
+
+def metrics_of(root, name):
+    table = pd.read_csv(root / "results" / "tables" / name / "metrics.csv")
+    return table.set_index(["adapter", "view"]).drop(columns=["benchmark"])
+
+
+@pytest.mark.parametrize("adapter", ["sad", "hog"])
+def test_gardens_point_soft_truth_changes_precision_the_documented_way(gardens, adapter):
+    from placebench.pipeline import read_matches
+
+    hard = metrics_of(gardens, "gp-hard").loc[(adapter, FULL)]
+    soft = metrics_of(gardens, "gp-tutorial").loc[(adapter, FULL)]
+    matches = read_matches(gardens / "results" / "matches" / "gp-hard" / "pair" / "day_right-night_right"
+                           / adapter / f"{FULL}.parquet")
+    gap = np.abs(matches.matched_db_index - np.arange(len(matches)))
+    correct = int(np.count_nonzero(gap == 0))
+    soft_only = int(np.count_nonzero((gap >= 1) & (gap <= GP_TOLERANCE)))
+    assert 0 < soft_only and correct + soft_only < 200  # the soft set matters here, and is not everything
+    assert hard["match_accuracy"] == pytest.approx(correct / 200, abs=1e-6)
+    assert soft["n_soft_only"] == soft_only
+    assert soft["match_accuracy"] == pytest.approx(correct / (200 - soft_only), abs=1e-6)
+    assert soft["recall_at_1"] == hard["recall_at_1"] == pytest.approx(correct / 200, abs=1e-6)
+
+
+def test_the_tutorial_file_is_frame_sync_with_a_soft_tolerance(gardens):
+    tutorial, sync = metrics_of(gardens, "gp-tutorial"), metrics_of(gardens, "gp-sync-soft")
+    # explicit pairs name no single correct match: top-1-within-D is undefined for the file
+    assert tutorial["top1_within_2"].isna().all() and sync["top1_within_2"].notna().all()
+    pd.testing.assert_frame_equal(tutorial.drop(columns=["top1_within_2"]), sync.drop(columns=["top1_within_2"]))
