@@ -28,7 +28,8 @@ properties:
           enum: [number, name]
           description: >
             images: frame order by the number in each file name (default; a name without a number
-            or a number used twice is refused) or, explicitly, by file name
+            or a number used twice is refused) or, explicitly, by file name (the default of ground
+            truth of kind utm)
         gps: {type: string, description: GPS log (NRK format), relative to the dataset folder}
         gps_clock_at_video_start_s:
           type: number
