@@ -9,7 +9,11 @@ A bundle is a folder:
 - ``metrics.parquet``, ``curves.parquet``, ``queries.parquet``: the run's tables
   (:func:`placebench.pipeline.evaluate`);
 - ``frames/*.png``: sample frames of each traversal and, for the ranked protocol, the query,
-  matched and true database frame of a few queries (the site's gallery).
+  matched and true database frame of a few queries (the site's gallery);
+- ``figures/*.png``: the loop-closure distance matrices and the route map, where the benchmark
+  has them;
+- in ``bundle.json`` also each adapter's cost as its runs measured it, with the machine it was
+  measured on (:mod:`placebench.costs`); a merged site keeps every row's machine.
 
 Bundles of one benchmark merge when their dataset checksums, ground truth and protocol
 definitions agree (:func:`merge_bundles`); otherwise the merge is refused naming the bundle.
@@ -21,6 +25,7 @@ import hashlib
 import json
 import os
 import platform
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,6 +33,7 @@ import numpy as np
 import pandas as pd
 
 from placebench.atomic import atomic_path, write_json
+from placebench.costs import MEASURES as COST_MEASURES
 from placebench.errors import InputError
 
 SCHEMA_VERSION = 1
@@ -69,6 +75,16 @@ SCHEMA = {
                        "properties": {"git_commit": _TEXT, "packages": _OBJECT, "machine": _OBJECT}},
         "tables": {"type": "object", "required": list(TABLES), "additionalProperties": _TEXT},
         "samples": {"type": "object", "additionalProperties": {"type": "array", "items": _TEXT}},
+        "costs": {"type": "object", "required": ["machine", "adapters"], "properties": {
+            "machine": {"type": "object", "required": ["cpu", "cores"]},
+            "adapters": {"type": "object", "additionalProperties": {
+                "type": "object", "properties": {key: {"type": ["number", "null"], "minimum": 0}
+                                                 for key in COST_MEASURES}}}}},
+        "figures": {"type": "object", "properties": {
+            "route_map": {"type": ["string", "null"]},
+            "distance_matrices": {"type": "array", "items": {
+                "type": "object", "required": ["sequence", "adapter", "label", "image"],
+                "properties": {"sequence": _TEXT, "adapter": _TEXT, "label": _TEXT, "image": _TEXT}}}}},
         "gallery": {"type": "array", "items": {
             "type": "object", "required": ["protocol", "pair", "adapter", "query", "correct", "images"],
             "properties": {"images": {"type": "array", "items": _TEXT, "minItems": 3, "maxItems": 3}}}},
@@ -122,7 +138,8 @@ def _png(image: np.ndarray, path: Path) -> None:
 
 
 def export_bundle(bench, *, metrics: str | Path, curves: str | Path, queries: str | Path, frames: dict[str, str],
-                  cases: dict[tuple[str, str], str], provenance: dict, out: str | Path) -> None:
+                  cases: dict[tuple[str, str], str], provenance: dict, out: str | Path, costs: dict | None = None,
+                  figures: dict | None = None) -> None:
     """Write the bundle of one benchmark run into the folder ``out``.
 
     Parameters
@@ -132,6 +149,9 @@ def export_bundle(bench, *, metrics: str | Path, curves: str | Path, queries: st
     frames : traversal -> its frame table at the benchmark's rate (the sample frames).
     cases : (protocol, pair) -> the case folder (``db.parquet``, ``query.parquet``, ``gt.parquet``).
     provenance : the report's provenance (:func:`placebench.workflow.make_report`).
+    costs : the run's cost record (:func:`placebench.costs.measure_costs`); None: not measured.
+    figures : ``route_map`` (a PNG or None) and ``distance_matrices`` (``sequence``, ``adapter``,
+        ``label``, ``path`` of each loop-closure picture).
     """
     from placebench.frametable import read_frame_table
     from placebench.groundtruth import read_ground_truth
@@ -182,6 +202,14 @@ def export_bundle(bench, *, metrics: str | Path, curves: str | Path, queries: st
                             _png(image, out / name)
                     gallery.append({"protocol": protocol, "pair": pair, "adapter": adapter, "query": q,
                                     "correct": bool(correct), "images": names})
+    copied = {"route_map": None, "distance_matrices": []}
+    figures = figures or {}
+    if figures.get("route_map"):
+        copied["route_map"] = _copy_figure(figures["route_map"], out / "figures" / "route_map.png", out)
+    for item in figures.get("distance_matrices", []):
+        name = f"figures/loops-{item['sequence']}-{item['adapter']}.png"
+        copied["distance_matrices"].append({"sequence": item["sequence"], "adapter": item["adapter"],
+                                            "label": item["label"], "image": _copy_figure(item["path"], out / name, out)})
     meta = {
         "schema_version": SCHEMA_VERSION,
         "benchmark": {
@@ -201,8 +229,22 @@ def export_bundle(bench, *, metrics: str | Path, curves: str | Path, queries: st
         "tables": {name: f"{name}.parquet" for name in TABLES},
         "samples": samples,
         "gallery": gallery,
+        "figures": copied,
     }
+    if costs is not None:
+        meta["costs"] = {"machine": costs["machine"], "protocol": costs["protocol"], "views": costs["views"],
+                         "measured_by": costs["measured_by"],
+                         "adapters": {name: record for name, record in costs["adapters"].items()
+                                      if name in meta["adapters"]}}
     write_json(meta, out / "bundle.json")
+
+
+def _copy_figure(source: str | Path, target: Path, root: Path) -> str:
+    """Copy a figure into the bundle; its name relative to the bundle folder."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(target) as tmp:
+        shutil.copyfile(source, tmp)
+    return target.relative_to(root).as_posix()
 
 
 def read_bundle(path: str | Path) -> Bundle:

@@ -2,8 +2,10 @@
 
 ``build_site(bundles, out)`` writes ``index.html`` (every benchmark, the adapters x benchmarks
 matrix of AUC-PR with its interval) and a page per benchmark (sortable leaderboard filterable by
-adapter family, viewpoint test, precision-recall curves, per-pair tables, experiments, sample
-frames, example matches, raw results, provenance). Links are relative and nothing is loaded from
+adapter family, with the cost each adapter's runs measured and the machine they ran on, the
+viewpoint test, precision-recall curves, accuracy against cost, per-pair tables, experiments,
+distance matrices and the route map where the benchmark has them, sample frames, example matches,
+raw results, provenance). Links are relative and nothing is loaded from
 another host; every string from a definition, a label or a bundle is escaped.
 """
 
@@ -21,8 +23,15 @@ from placebench.atomic import atomic_path, write_text
 from placebench.bundle import Bundle, merge_bundles, read_bundle
 from placebench.site_assets import CSS, JS
 
-#: Cost columns a metrics table may hold; the Pareto picture needs one of them.
-COST_COLUMNS = {"encode_s_per_frame": "encode time per frame (s)", "descriptor_bytes": "descriptor bytes"}
+#: Cost columns of the leaderboard: the cost record's key, its heading, its scale and its format.
+COST_COLUMNS = {
+    "seconds_per_query": ("time per query (ms)", 1000.0, "{:.3g}"),
+    "peak_memory_mb": ("peak memory (MB)", 1.0, "{:.0f}"),
+    "descriptor_bytes": ("descriptor bytes", 1.0, "{:.0f}"),
+}
+#: Costs the Pareto picture plots accuracy against.
+PARETO_COSTS = ("seconds_per_query", "descriptor_bytes")
+NOT_MEASURED = "not measured"
 
 
 def e(text: object) -> str:
@@ -49,9 +58,12 @@ def _number(value, digits: int = 3) -> str:
 
 
 def _table(table: pd.DataFrame, *, table_id: str | None = None, sortable: bool = False,
-           row_attrs: list[dict] | None = None, percent: bool = False) -> str:
+           row_attrs: list[dict] | None = None, percent: bool = False, formats: dict | None = None,
+           missing: dict | None = None) -> str:
     """An HTML table of ``table``: a column with ``<c> lo``/``<c> hi`` companions shows its interval;
-    each numeric cell carries its value in ``data-v`` for sorting."""
+    each numeric cell carries its value in ``data-v`` for sorting. ``formats`` gives a column's
+    number format, ``missing`` the text of its missing values (else n/a)."""
+    formats, missing = formats or {}, missing or {}
     from placebench.stats import format_interval
 
     digits = (1, 1) if percent else (3, 2)
@@ -68,7 +80,11 @@ def _table(table: pd.DataFrame, *, table_id: str | None = None, sortable: bool =
         for c in columns:
             value = row[c]
             if numeric[c]:
-                if f"{c} lo" in table.columns:
+                if pd.isna(value) and c in missing:
+                    shown = missing[c]
+                elif c in formats:
+                    shown = formats[c].format(value)
+                elif f"{c} lo" in table.columns:
                     shown = format_interval(value, row[f"{c} lo"], row[f"{c} hi"], digits=digits[0],
                                             interval_digits=digits[1])
                 elif pd.api.types.is_integer_dtype(table[c]):
@@ -142,13 +158,41 @@ def _frames_section(merged: dict, out: Path) -> list[str]:
     return parts
 
 
-def _copy(bundle: Bundle, name: str, out: Path) -> str:
-    """Copy one of the bundle's images into the page's folder; the relative path to it."""
-    target = out / "frames" / Path(name).name
+def _copy(bundle: Bundle, name: str, out: Path, *, folder: str = "frames") -> str:
+    """Copy one of the bundle's images into the page's ``folder``; the relative path to it."""
+    target = out / folder / Path(name).name
     if not target.exists():
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(bundle.path / name, target)
-    return f"frames/{target.name}"
+    return f"{folder}/{target.name}"
+
+
+def _figures_section(merged: dict, out: Path) -> list[str]:
+    """The loop-closure distance matrices and the route map, from the bundles that have them."""
+    matrices, route = {}, None
+    for bundle in {id(b): b for b in merged["origin"].values()}.values():
+        figures = bundle.meta.get("figures", {})
+        for item in figures.get("distance_matrices", []):
+            matrices.setdefault((item["sequence"], item["adapter"]), (bundle, item))
+        if route is None and figures.get("route_map"):
+            route = (bundle, figures["route_map"])
+    parts = []
+    if matrices:
+        parts.append("<h2>Distance matrices</h2><p class='note'>Loop closure: the distance between every two frames "
+                     "of a sequence (one traversal, or traversals one after the other), darker is more similar; a "
+                     "valley off the diagonal is a place seen again.</p><div class='figures'>")
+        for (sequence, _), (bundle, item) in sorted(matrices.items()):
+            caption = f"{sequence}, {item['label']}"
+            parts.append(f"<figure><img src='{e(_copy(bundle, item['image'], out, folder='figures'))}' "
+                         f"alt='{e('distance matrix of ' + caption)}'><figcaption>{e(caption)}</figcaption></figure>")
+        parts.append("</div>")
+    if route is not None:
+        bundle, image = route
+        parts += ["<h2>Route map</h2><p class='note'>The GPS logs overlaid; a track is broken where its log has a "
+                  "gap of over 60 s. No position is invented.</p>",
+                  f"<img class='route' src='{e(_copy(bundle, image, out, folder='figures'))}' "
+                  "alt='GPS tracks of the traversals'>"]
+    return parts
 
 
 def _gallery_section(merged: dict, out: Path) -> list[str]:
@@ -170,32 +214,104 @@ def _gallery_section(merged: dict, out: Path) -> list[str]:
     return parts + ["</div>"]
 
 
-def _pareto_section(merged: dict, board: pd.DataFrame, out: Path, name: str) -> list[str]:
+def _cost(merged: dict, adapter: str, key: str) -> float:
+    """One adapter's measured cost (NaN where not measured) from the bundle it came from."""
+    record = merged["origin"][adapter].meta.get("costs", {}).get("adapters", {}).get(adapter, {})
+    value = record.get(key)
+    return float("nan") if value is None else float(value)
+
+
+def _machines(merged: dict, adapters: list[str]) -> dict[str, str]:
+    """adapter -> a short key (m1, m2, ...) of the machine its costs were measured on ('' where none)."""
+    keys, found = {}, {}
+    for adapter in adapters:
+        costs = merged["origin"][adapter].meta.get("costs")
+        if costs is None:
+            keys[adapter] = ""
+            continue
+        machine = costs["machine"]
+        text = f"{machine.get('cpu', 'unknown')}, {machine.get('cores', '?')} cores"
+        keys[adapter] = found.setdefault(text, f"m{len(found) + 1}")
+    return keys
+
+
+def _machine_legend(merged: dict, keys: dict[str, str]) -> str:
+    names = {}
+    for adapter, key in keys.items():
+        if key:
+            machine = merged["origin"][adapter].meta["costs"]["machine"]
+            names[key] = f"{machine.get('cpu', 'unknown')}, {machine.get('cores', '?')} cores, {machine.get('platform', '')}"
+    listed = "; ".join(f"{e(k)}: {e(v)}" for k, v in sorted(names.items()))
+    return ("<p class='note'>Cost columns: time per query is the wall time of the adapter's match and tile jobs "
+            "on the ranked protocol's pairs over the queries they answered (query frames x views); peak memory "
+            "is the largest peak resident memory of one of those jobs; descriptor bytes is the size of the "
+            "descriptor of one frame, where the adapter computes descriptors. Measured by the runs themselves "
+            "on the machine named in 'cost machine'; compare costs only between rows of one machine. "
+            + (f"Machines: {listed}." if listed else "No row has measured costs.") + "</p>")
+
+
+def _pareto_front(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """The points no other point beats on both cost (lower) and accuracy (higher), by cost."""
+    front, best = [], float("-inf")
+    for cost, accuracy in sorted(points, key=lambda p: (p[0], -p[1])):
+        if accuracy > best:
+            front.append((cost, accuracy))
+            best = accuracy
+    return front
+
+
+def _pareto_section(merged: dict, board: pd.DataFrame, out: Path, name: str, machines: dict[str, str]) -> list[str]:
+    """AUC-PR (with its interval) against each measured cost, one labelled point per adapter."""
     from placebench.figures import plt
 
-    metrics = merged["metrics"]
-    costs = [c for c in COST_COLUMNS if c in metrics.columns]
-    if not costs or board.empty:
-        return ["<h2>Accuracy against cost</h2><p class='note'>These results have no cost columns (encode time "
-                "per frame, descriptor bytes), so there is no Pareto picture.</p>"]
-    full = metrics[(metrics["protocol"] == merged["meta"]["benchmark"]["ranked_protocol"]) & (metrics["view"] == "full")]
-    fig, axes = plt.subplots(1, len(costs), figsize=(5 * len(costs), 3.8), squeeze=False)
-    for ax, cost in zip(axes.ravel(), costs):
+    heading = "<h2>Accuracy against cost</h2>"
+    costs = [key for key in PARETO_COSTS if not board.empty
+             and any(pd.notna(_cost(merged, a, key)) for a in board["adapter"])]
+    if not costs:
+        return [heading, "<p class='note'>No adapter of these results has measured costs, so there is no Pareto "
+                         "picture.</p>"]
+    markers = "osD^vP*X"
+    fig, axes = plt.subplots(1, len(costs), figsize=(5.2 * len(costs), 4.2), squeeze=False)
+    unmeasured = {}
+    for ax, key in zip(axes.ravel(), costs):
+        label, scale, _ = COST_COLUMNS[key]
+        by_machine: dict[str, list] = {}
         for row in board.itertuples():
-            value = full[full["adapter"] == row.adapter][cost].mean()
-            accuracy = board.loc[row.Index, "AUC-PR"]
-            ax.scatter([value], [accuracy])
-            ax.annotate(row.label, (value, accuracy), fontsize=7)
-        ax.set(xlabel=COST_COLUMNS[cost], ylabel="AUC-PR")
+            value = _cost(merged, row.adapter, key) * scale
+            if pd.isna(value):
+                unmeasured.setdefault(row.label, []).append(label)
+                continue
+            accuracy, low, high = board.loc[row.Index, ["AUC-PR", "AUC-PR lo", "AUC-PR hi"]]
+            machine = machines[row.adapter]
+            by_machine.setdefault(machine, []).append((value, accuracy))
+            marker = markers[(int(machine[1:]) - 1) % len(markers)]
+            errors = None if pd.isna(low) else [[max(accuracy - low, 0)], [max(high - accuracy, 0)]]
+            ax.errorbar([value], [accuracy], yerr=errors, fmt=marker, capsize=3, color="C0")
+            ax.annotate(row.label, (value, accuracy), xytext=(4, 4), textcoords="offset points", fontsize=7)
+        for machine, points in sorted(by_machine.items()):
+            front = _pareto_front(points)
+            ax.step([p[0] for p in front], [p[1] for p in front], where="post", color="C1", alpha=0.6, lw=1,
+                    label=f"Pareto front, {machine}")
+        values = [p[0] for points in by_machine.values() for p in points]
+        if values and min(values) > 0 and max(values) / min(values) > 20:
+            ax.set_xscale("log")
+        ax.set(xlabel=f"{label}, lower is cheaper", ylabel="AUC-PR", ylim=(0, 1.05))
         ax.grid(alpha=0.3)
+        if by_machine:
+            ax.legend(fontsize=7, loc="lower right")
+    fig.suptitle(f"{merged['meta']['benchmark']['title']}: accuracy against cost")
     fig.tight_layout()
     with atomic_path(out / "pareto.png") as tmp:
         fig.savefig(tmp, dpi=110, metadata={"Software": None})
     plt.close(fig)
-    machines = {n: b.meta["provenance"]["machine"].get("processor", "") for n, b in merged["origin"].items()}
-    return ["<h2>Accuracy against cost</h2>", f"<img src='pareto.png' alt='AUC-PR against cost, {e(name)}'>",
-            "<p class='note'>Costs were measured on each result's own machine: "
-            + "; ".join(f"{e(merged['adapters'][a]['label'])}: {e(m)}" for a, m in sorted(machines.items())) + "</p>"]
+    parts = [heading, f"<img src='pareto.png' alt='{e(f'AUC-PR against cost, {name}')}'>",
+             "<p class='note'>One point per ranked adapter: its AUC-PR with the bootstrap interval against its cost as "
+             "its own runs measured it (see the cost columns of the leaderboard), a marker per machine; the line "
+             "joins the adapters no other adapter of that machine beats on both.</p>"]
+    if unmeasured:
+        parts.append("<p class='note'>Not measured, so not drawn: " + "; ".join(
+            f"{e(label)} ({e(', '.join(what))})" for label, what in sorted(unmeasured.items())) + ".</p>")
+    return parts
 
 
 def _provenance_section(merged: dict) -> list[str]:
@@ -249,7 +365,11 @@ def benchmark_page(name: str, merged: dict, out: Path) -> tuple[pd.DataFrame, di
                                                                         pairs=pairs))
     shown = board.copy()
     attrs = []
+    machines = _machines(merged, list(board["adapter"])) if not board.empty else {}
     if not board.empty:
+        for key, (label, scale, _) in COST_COLUMNS.items():
+            shown[label] = [_cost(merged, a, key) * scale for a in board["adapter"]]
+        shown["cost machine"] = [machines[a] or NOT_MEASURED for a in board["adapter"]]
         shown.insert(1, "family", [merged["adapters"][a]["family"] for a in board["adapter"]])
         shown = shown.drop(columns=["adapter"]).rename(columns={"label": "adapter"})
         attrs = [{"data-family": merged["adapters"][a]["family"]} for a in board["adapter"]]
@@ -271,7 +391,12 @@ def benchmark_page(name: str, merged: dict, out: Path) -> tuple[pd.DataFrame, di
                 "bootstrap test of AUC-PR against the next rank, Holm-corrected. Click a column to sort by it.</p>")
     body.append("<label>Adapter family: <select class='family-filter' data-table='leaderboard'><option value=''>all"
                 "</option>" + "".join(f"<option value='{e(f)}'>{e(f)}</option>" for f in families) + "</select></label>")
-    body.append(_table(shown, table_id="leaderboard", sortable=True, row_attrs=attrs))
+    cost_labels = [label for label, _, _ in COST_COLUMNS.values()]
+    body.append(_table(shown, table_id="leaderboard", sortable=True, row_attrs=attrs,
+                       formats={label: form for label, _, form in COST_COLUMNS.values()},
+                       missing=dict.fromkeys(cost_labels, NOT_MEASURED)))
+    if not board.empty:
+        body.append(_machine_legend(merged, machines))
     if unranked:
         body.append("<p class='note'>Not ranked (viewpoint-test results missing): " + "; ".join(
             f"{e(merged['adapters'][a]['label'])}: {e(', '.join(v))}" for a, v in sorted(unranked.items())) + "</p>")
@@ -286,7 +411,7 @@ def benchmark_page(name: str, merged: dict, out: Path) -> tuple[pd.DataFrame, di
                     sortable=True)]
     report._pr_figure(curves, protocol=protocol, path=out / "pr.png", title=f"precision-recall ({protocol})")
     body += ["<h2>Precision-recall</h2>", "<img src='pr.png' alt='precision against recall for every pair'>"]
-    body += _pareto_section(merged, board, out, name)
+    body += _pareto_section(merged, board, out, name, machines)
     body.append("<h2>Every pair</h2>")
     for protocol_name, spec in bench["protocols"].items():
         rows = metrics[(metrics["protocol"] == protocol_name) & (metrics["view"] == "full")]
@@ -302,6 +427,7 @@ def benchmark_page(name: str, merged: dict, out: Path) -> tuple[pd.DataFrame, di
                  _table(report.experiment_table(metrics, protocol=protocol, adapters=names, intervals=intervals))]
         if "claim" in spec:
             body.append(f"<p>{e(report.check_claim(spec['claim'], metrics, protocol=protocol, pairs=pairs, intervals=intervals, labels=labels))}</p>")
+    body += _figures_section(merged, out)
     body += _frames_section(merged, out)
     body += _gallery_section(merged, out)
     body += _downloads(merged, out)

@@ -9,6 +9,8 @@ img{max-width:100%;height:auto}
 table{border-collapse:collapse;font-size:85%;margin:.5em 0}
 td,th{border:1px solid #bbb;padding:2px 6px;text-align:right;vertical-align:top}
 td.text,th.text{text-align:left}
+#leaderboard{font-size:72%}
+#leaderboard td,#leaderboard th{padding:2px 3px}
 th.sortable{cursor:pointer;background:#eef}
 th.sortable::after{content:" \\2195";color:#888}
 code,pre{font-size:85%;background:#f4f4f4;overflow-wrap:anywhere;white-space:pre-wrap}
@@ -21,6 +23,10 @@ code,pre{font-size:85%;background:#f4f4f4;overflow-wrap:anywhere;white-space:pre
 .match figure{margin:0;text-align:center;font-size:80%}
 .match img{width:128px;image-rendering:pixelated}
 .note{color:#555;font-size:90%}
+.figures{display:flex;flex-wrap:wrap;gap:8px}
+.figures figure{margin:0;text-align:center;font-size:80%;max-width:100%}
+.figures img{width:550px}
+img.route{width:605px}
 """
 
 JS = """\

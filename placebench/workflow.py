@@ -58,8 +58,11 @@ def collect_tables(metrics: list[str], curves: list[str], queries: list[str], *,
 
 
 def make_report(bench: Benchmark, *, metrics: str, curves: str, queries: str, frames: list[str], out_dir: str | Path,
-                loops: list[str] = (), route_logs: dict[str, str] | None = None) -> None:
-    """Render the benchmark's report with its provenance."""
+                loops: list[str] = (), route_logs: dict[str, str] | None = None,
+                route_counts: str | None = None) -> None:
+    """Render the benchmark's report with its provenance; with ``route_logs``, its route map section
+    shows ``route_map.png`` of ``out_dir`` and the counts table ``route_counts``
+    (:func:`draw_route_map`)."""
     from placebench.report import render_report
 
     inputs = {}
@@ -83,9 +86,8 @@ def make_report(bench: Benchmark, *, metrics: str, curves: str, queries: str, fr
     extra = []
     if route_logs:
         from placebench.report import Section
-        from placebench.routemap import route_map
 
-        counts = route_map(route_logs, out_figure=Path(out_dir) / "route_map.png", title=f"{bench.title}: GPS logs")
+        counts = pd.read_parquet(route_counts)
         extra.append(Section(
             "Route map", "The GPS logs overlaid; tracks are broken where a log has a gap over 60 s (tunnels, outages). "
             "Every defect of each log is counted below and none invents a position (docs/gps.md).",
@@ -96,6 +98,15 @@ def make_report(bench: Benchmark, *, metrics: str, curves: str, queries: str, fr
     loop_table = pd.concat([pd.read_parquet(p) for p in loops], ignore_index=True) if loops else None
     render_report(bench, pd.read_parquet(metrics), pd.read_parquet(curves), provenance=provenance, out_dir=out_dir,
                   loops=loop_table, extra_sections=extra, queries=pd.read_parquet(queries))
+
+
+def draw_route_map(bench: Benchmark, logs: dict[str, str], *, out_figure: str | Path, out_counts: str | Path) -> None:
+    """The benchmark's route map (PNG) and the counts of each GPS log's defects (Parquet)."""
+    from placebench.pipeline import write_table
+    from placebench.routemap import route_map
+
+    counts = route_map(logs, out_figure=out_figure, title=f"{bench.title}: GPS logs")
+    write_table(counts, out_counts)
 
 
 def export_run(bench: Benchmark, *, project: str | Path = ".", reports: str | Path = "reports",
@@ -120,6 +131,14 @@ def export_run(bench: Benchmark, *, project: str | Path = ".", reports: str | Pa
     frames = {t: p for t, p in frames.items() if Path(p).is_file()}
     cases = {(c.protocol, c.pair): str(project / "results" / "cases" / bench.name / c.protocol / c.pair)
              for c in bench.cases()}
+    costs_path = project / "results" / "costs" / f"{bench.name}.json"
+    costs = json.loads(costs_path.read_text()) if costs_path.is_file() else None
+    loops = [{"sequence": sequence, "adapter": output_name(spec), "label": display_label(spec),
+              "path": str(reports / bench.name / "loops" / f"{sequence}-{output_name(spec)}.png")}
+             for sequence in bench.loop_sequences() for spec in bench.loop_closure["adapters"]]
+    route = reports / bench.name / "route_map.png"
+    figures = {"distance_matrices": [f for f in loops if Path(f["path"]).is_file()],
+               "route_map": str(route) if bench.route_map and route.is_file() else None}
     export_bundle(bench, metrics=tables / "metrics.parquet", curves=tables / "curves.parquet",
                   queries=tables / "queries.parquet", frames=frames, cases=cases,
-                  provenance=json.loads(provenance_path.read_text()), out=out)
+                  provenance=json.loads(provenance_path.read_text()), out=out, costs=costs, figures=figures)

@@ -2,6 +2,7 @@
 import re
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
@@ -11,8 +12,10 @@ from placebench.registry import output_name
 from placebench.pipeline import build_case, evaluate, extract_traversal, loop_closure, run_adapter
 from placebench.views import VIEWS
 from placebench.workflow import (
-    adapter_label, collect_tables, dataset_available, export_run, generate_embedded, make_report, traversal_positions,
+    adapter_label, collect_tables, dataset_available, draw_route_map, export_run, generate_embedded, make_report,
+    traversal_positions,
 )
+from placebench.costs import measure_costs
 from placebench.site import build_site
 
 
@@ -83,7 +86,33 @@ def bundle_inputs(wildcards):
         "frames": [f for f in inputs["frames"] if f.endswith(f"/{rate}.parquet")],
         "cases": [f"results/cases/{bench.name}/{c.protocol}/{c.pair}/{part}.parquet"
                   for c in bench.cases() for part in ("db", "query", "gt")],
+        "costs": f"results/costs/{bench.name}.json",
+        "figures": loop_figures(bench) + inputs["route_map"],
     }
+
+
+def cost_runs(wildcards):
+    """Per adapter of the benchmark: its spec, the benchmark files of its match and tile jobs on
+    the ranked protocol's cases, and those cases' query frame tables (placebench.costs)."""
+    bench = BENCHMARKS[wildcards.benchmark]
+    protocol = bench.ranked_protocol()
+    runs = {}
+    for name, spec in zip(bench.adapter_outputs, bench.adapters):
+        jobs, queries = [], []
+        for case in bench.cases():
+            if case.protocol != protocol:
+                continue
+            job = SimpleNamespace(benchmark=bench.name, protocol=protocol, pair=case.pair, adapter=name)
+            jobs.append(f"logs/benchmarks/matches/{bench.name}/{protocol}/{case.pair}/{name}.tsv")
+            jobs += [tile.replace("results/tiles/", "logs/benchmarks/tiles/", 1).removesuffix(".npy") + ".tsv"
+                     for tile in adapter_inputs(job).get("tiles", [])]
+            queries.append(f"{case_dir(job)}/query.parquet")
+        runs[name] = {"spec": spec, "jobs": jobs, "queries": queries}
+    return runs
+
+
+def cost_inputs(wildcards):
+    return [path for run in cost_runs(wildcards).values() for path in (*run["jobs"], *run["queries"])]
 
 
 def traversal_source(wildcards):
@@ -188,6 +217,7 @@ def report_inputs(wildcards):
         "frames": frames,
         "loops": loop_targets(bench),
         "route_logs": list(route_logs(bench).values()),
+        "route_map": [f"{REPORTS}/{bench.name}/route_map.{ext}" for ext in ("png", "parquet")] if route_logs(bench) else [],
     }
 
 
@@ -207,6 +237,14 @@ def report_route_logs(wildcards):
 def loop_targets(bench):
     return [
         f"results/loops/{bench.name}/{sequence}/{output_name(spec)}.parquet"
+        for sequence in bench.loop_sequences()
+        for spec in bench.loop_closure["adapters"]
+    ]
+
+
+def loop_figures(bench):
+    return [
+        f"{REPORTS}/{bench.name}/loops/{sequence}-{output_name(spec)}.png"
         for sequence in bench.loop_sequences()
         for spec in bench.loop_closure["adapters"]
     ]

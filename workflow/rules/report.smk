@@ -21,7 +21,48 @@ rule report:
     run:
         make_report(BENCHMARKS[wildcards.benchmark], metrics=input.metrics, curves=input.curves, queries=input.queries,
                     frames=input.frames, loops=input.loops, route_logs=params.route_logs,
+                    route_counts=next((f for f in input.route_map if f.endswith(".parquet")), None),
                     out_dir=Path(output.md).parent)
+
+
+# The route map of a benchmark that has one: its GPS logs overlaid, and each log's defects counted.
+
+
+rule route_map:
+    input:
+        logs=lambda wildcards: list(report_route_logs(wildcards).values()),
+    output:
+        figure=f"{REPORTS}/{{benchmark}}/route_map.png",
+        counts=f"{REPORTS}/{{benchmark}}/route_map.parquet",
+    params:
+        logs=report_route_logs,
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    log:
+        "logs/reports/{benchmark}.route_map.log",
+    run:
+        draw_route_map(BENCHMARKS[wildcards.benchmark], params.logs, out_figure=output.figure, out_counts=output.counts)
+
+
+# What each adapter's runs cost, from the benchmark files of its jobs (placebench.costs). Not a
+# result table: times depend on the machine and its load.
+
+
+rule costs:
+    input:
+        cost_inputs,
+    output:
+        "results/costs/{benchmark}.json",
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=10,
+    log:
+        "logs/costs/{benchmark}.log",
+    run:
+        measure_costs(BENCHMARKS[wildcards.benchmark], runs=cost_runs(wildcards), views=len(VIEWS), out=output[0])
 
 
 # The results bundle of each benchmark and the site built from all of them (docs/site.md).
