@@ -1,7 +1,8 @@
 """The leaderboard site: built by `snakemake all`, from bundles that merge, checked in headless Chromium.
 
-Three real workflow runs on the embedded dataset: A (SeqSLAM and SAD, the whole workflow), B (HOG,
-the same dataset copied from A) and C (SAD on a changed dataset: another seed).
+Three real workflow runs on the embedded dataset: A (SeqSLAM and SAD, the whole workflow, with loop
+closure and a route map of its GPS logs), B (HOG, the same dataset copied from A, the same route
+map) and C (SAD on a changed dataset: another seed).
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import functools
 import html
 import http.server
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -41,10 +43,13 @@ def _placebench(*args) -> subprocess.CompletedProcess:
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory) -> dict[str, Path]:
     base = tmp_path_factory.mktemp("site")
-    a = make_project(base / "a", benchmark={**TINY_BENCHMARK, "adapters": ["seqslam", "sad"]})
+    # The route map's logs must exist when the workflow starts: the dataset is generated first.
+    route = {"dataset": "embedded", "logs": {"summer": "summer.gps.csv", "winter": "winter.gps.csv"}}
+    a = make_project(base / "a", benchmark={**TINY_BENCHMARK, "adapters": ["seqslam", "sad"], "route_map": route})
+    _run(a, "resources/embedded/dataset.json")
     _run(a, "all")
     no_loops = {k: v for k, v in TINY_BENCHMARK.items() if k != "loop_closure"}
-    b = make_project(base / "b", benchmark={**no_loops, "adapters": ["hog"]})
+    b = make_project(base / "b", benchmark={**no_loops, "adapters": ["hog"], "route_map": route})
     shutil.copytree(a / "resources" / "embedded", b / "resources" / "embedded")
     _run(b, "results/bundles/tiny")
     c = make_project(base / "c", benchmark={**no_loops, "adapters": ["sad"]}, duration_s=30)
@@ -83,6 +88,99 @@ def test_all_writes_the_site_with_the_leaderboard_and_raw_results(runs):
     commit = json.loads((runs["a"] / "results" / "bundles" / "tiny" / "bundle.json").read_text())["provenance"]
     assert html.escape(commit["git_commit"]) in page
     assert f"git checkout {commit['git_commit'].removesuffix('-dirty')} &amp;&amp; snakemake -j2" in page
+
+
+def _column(page: str, table_id: str, heading: str) -> list[tuple[str, str]]:
+    """(data-v, shown text) of every cell of one column of a table of ``page``."""
+    head = page.split(f"id='{table_id}'", 1)[1].split("</thead>", 1)[0]
+    index = [html.unescape(h) for h in re.findall(r"<th[^>]*>(.*?)</th>", head)].index(heading)
+    body = page.split(f"id='{table_id}'", 1)[1].split("</table>", 1)[0].split("<tbody>", 1)[1]
+    return [re.findall(r"<td(?: data-v='([^']*)')?[^>]*>(.*?)</td>", row)[index]
+            for row in body.split("</tr>") if "<td" in row]
+
+
+def _benchmark_rows(root: Path, adapter: str) -> list[dict]:
+    """The Snakemake benchmark files of ``adapter``'s match jobs on the ranked protocol, as rows."""
+    files = sorted((root / "logs" / "benchmarks" / "matches" / "tiny" / "seasons").glob(f"*/{adapter}.tsv"))
+    return [pd.read_csv(f, sep="\t").iloc[0].to_dict() for f in files]
+
+
+def test_costs_are_what_the_runs_measured_and_stay_out_of_the_tables(runs):
+    a = runs["a"]
+    record = json.loads((a / "results" / "costs" / "tiny.json").read_text())
+    # seasons pairs of the tiny benchmark, 7 views per job; one tile per case, so one job per pair
+    query_frames = sum(len(pd.read_parquet(a / "results" / "cases" / "tiny" / "seasons" / pair / "query.parquet"))
+                       for pair in ("summer-winter", "summer-dusk"))
+    for adapter in ("seqslam", "sad"):
+        rows = _benchmark_rows(a, adapter)
+        assert len(rows) == 2
+        cost = record["adapters"][adapter]
+        assert cost["seconds_per_query"] == pytest.approx(sum(r["s"] for r in rows) / (7 * query_frames))
+        assert cost["peak_memory_mb"] == pytest.approx(max(r["max_rss"] for r in rows))
+        assert cost["descriptor_bytes"] is None  # SAD and SeqSLAM compare images, not descriptors
+    assert record["machine"]["cores"] == os.cpu_count() and record["machine"]["cpu"].strip()
+    hog = json.loads((runs["b"] / "results" / "costs" / "tiny.json").read_text())["adapters"]["hog"]
+    assert hog["descriptor_bytes"] == 7 * 3 * 4 * 9 * 4  # 7 x 3 blocks of 2 x 2 cells, 9 bins, float32
+    # the bundle carries the record with its machine; the result tables have no cost in them
+    bundle = json.loads((a / "results" / "bundles" / "tiny" / "bundle.json").read_text())
+    assert bundle["costs"]["machine"] == record["machine"] and bundle["costs"]["adapters"] == record["adapters"]
+    assert sorted(p.name for p in (a / "results" / "tables" / "tiny").iterdir()) == [
+        "curves.csv", "curves.parquet", "metrics.csv", "metrics.parquet", "queries.parquet"]
+    board = pd.read_csv(a / "reports" / "tiny" / "leaderboard.csv")
+    assert not [c for c in board.columns if "time" in c or "memory" in c or "bytes" in c]
+    # the leaderboard of the site shows them: milliseconds per query, "not measured" where none is
+    page = (a / "site" / "tiny" / "index.html").read_text()
+    labels = [cells[2] for cells in _cells(page, "leaderboard")]
+    times = _column(page, "leaderboard", "time per query (ms)")
+    for label, (value, _) in zip(labels, times):
+        adapter = {"SAD": "sad", "SeqSLAM": "seqslam"}[label]
+        assert float(value) == pytest.approx(1000 * record["adapters"][adapter]["seconds_per_query"])
+    assert [shown for _, shown in _column(page, "leaderboard", "descriptor bytes")] == ["not measured"] * 2
+    assert [shown for _, shown in _column(page, "leaderboard", "cost machine")] == ["m1", "m1"]
+    assert html.escape(record["machine"]["cpu"]) in page
+
+
+def test_merged_bundles_keep_the_machine_of_each_row(runs, tmp_path):
+    other = tmp_path / "other-machine"
+    shutil.copytree(runs["b"] / "results" / "bundles" / "tiny", other)
+    meta = json.loads((other / "bundle.json").read_text())
+    meta["costs"]["machine"] = {"cpu": "Example CPU 9000", "cores": 64, "platform": "Linux-example"}
+    (other / "bundle.json").write_text(json.dumps(meta))
+    out = tmp_path / "site"
+    result = _placebench("publish", runs["a"] / "results" / "bundles" / "tiny", other, "-o", out)
+    assert result.returncode == 0, result.stderr
+    page = (out / "tiny" / "index.html").read_text()
+    labels = [cells[2] for cells in _cells(page, "leaderboard")]
+    machines = dict(zip(labels, (shown for _, shown in _column(page, "leaderboard", "cost machine"))))
+    assert machines["SAD"] == machines["SeqSLAM"] != machines["HOG"]
+    own = json.loads((runs["a"] / "results" / "costs" / "tiny.json").read_text())["machine"]
+    legend = page.split("Machines: ", 1)[1].split("</p>", 1)[0]
+    assert f"{machines['HOG']}: Example CPU 9000, 64 cores" in legend
+    assert f"{machines['SAD']}: {html.escape(own['cpu'])}, {own['cores']} cores" in legend
+    times = dict(zip(labels, (float(v) for v, _ in _column(page, "leaderboard", "time per query (ms)"))))
+    assert times["HOG"] == pytest.approx(1000 * meta["costs"]["adapters"]["hog"]["seconds_per_query"])
+
+
+def test_the_page_shows_the_pareto_picture_distance_matrices_and_route_map(runs, tmp_path):
+    out = tmp_path / "site"
+    result = _placebench("publish", runs["a"] / "results" / "bundles" / "tiny",
+                         runs["b"] / "results" / "bundles" / "tiny", "-o", out)
+    assert result.returncode == 0, result.stderr
+    page = (out / "tiny" / "index.html").read_text()
+    assert "<img src='pareto.png'" in page and (out / "tiny" / "pareto.png").stat().st_size > 0
+    assert "Not measured, so not drawn: SAD (descriptor bytes); SeqSLAM (descriptor bytes)." in page
+    # each picture is the declared output of the rule that drew it, carried through the bundle
+    matrix = out / "tiny" / "figures" / "loops-summer+winter-sad.png"
+    assert "src='figures/loops-summer+winter-sad.png'" in page
+    assert matrix.read_bytes() == (runs["a"] / "reports" / "tiny" / "loops" / "summer+winter-sad.png").read_bytes()
+    assert "src='figures/route_map.png'" in page
+    assert ((out / "tiny" / "figures" / "route_map.png").read_bytes()
+            == (runs["a"] / "reports" / "tiny" / "route_map.png").read_bytes())
+    alone = tmp_path / "alone"
+    result = _placebench("publish", runs["c"] / "results" / "bundles" / "tiny", "-o", alone)
+    assert result.returncode == 0, result.stderr
+    page = (alone / "tiny" / "index.html").read_text()
+    assert "Distance matrices" not in page and "Route map" not in page  # C has neither
 
 
 def test_two_runs_with_different_adapters_merge_into_one_leaderboard(runs, tmp_path):
@@ -213,6 +311,23 @@ def test_the_site_in_headless_chromium(served_site):
         assert browser.run("return Array.from(document.scripts).map(s => s.getAttribute('src'))") == ["../site.js"]
         with pytest.raises(WebDriverError, match="no such alert"):
             browser._session("GET", "/alert/text")
+        browser.run("const s = document.querySelector('select.family-filter'); s.value = '';"
+                    "s.dispatchEvent(new Event('change'));")
+        # The new pictures load, and the leaderboard fits the page without scrolling sideways.
+        for selector in ("img[src='pareto.png']", "img[src^='figures/loops-']", "img.route"):
+            assert browser.run(f"const i = document.querySelector(\"{selector}\"); "
+                               "return i !== null && i.complete && i.naturalWidth > 0"), selector
+        box = browser.run("const d = document.getElementById('leaderboard').parentElement; "
+                          "return [d.scrollWidth, d.clientWidth]")
+        assert box[0] <= box[1], f"the leaderboard is {box[0]} px wide in {box[1]} px"
+        # Cost columns sort by their measured values; 'not measured' goes last.
+        for heading in ("time per query (ms)", "descriptor bytes"):
+            index = heads.index(heading)
+            browser.click(f"#leaderboard thead th:nth-child({index + 1})")
+            values = column(index)
+            measured = [float(v) for v in values if v]
+            assert measured == sorted(measured) and values[:len(measured)] == [repr(v) for v in measured]
+        assert len([v for v in column(heads.index("time per query (ms)")) if v]) == 3
         # The same page works from file://: every image loads.
         browser.get((out / "tiny" / "index.html").as_uri())
         assert browser.run("return Array.from(document.images).every(i => i.complete && i.naturalWidth > 0)")
