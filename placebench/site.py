@@ -15,6 +15,7 @@ import html
 import json
 import shutil
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
 
 import pandas as pd
@@ -335,16 +336,71 @@ def _provenance_section(merged: dict) -> list[str]:
 
 
 def _downloads(merged: dict, out: Path) -> list[str]:
+    """The merged tables as Parquet and CSV (written by Arrow: numbers in full precision)."""
+    import pyarrow as pa
+    import pyarrow.csv
+    import pyarrow.parquet as pq
+
     links = []
     for stem, table in (("metrics", merged["metrics"]), ("matches", merged["queries"]), ("curves", merged["curves"])):
+        arrow = pa.Table.from_pandas(table, preserve_index=False)
         with atomic_path(out / f"{stem}.parquet") as tmp:
-            table.to_parquet(tmp, index=False)
+            pq.write_table(arrow, tmp)
         with atomic_path(out / f"{stem}.csv") as tmp:
-            table.to_csv(tmp, index=False, float_format="%.6g")
+            pyarrow.csv.write_csv(arrow, tmp)
         links.append(f"<li>{stem}: <a href='{stem}.csv'>CSV</a>, <a href='{stem}.parquet'>Parquet</a></li>")
     return ["<h2>Raw results</h2><p class='note'>metrics: one row per protocol, pair, adapter and view; matches: "
             "one row per query with its matched database frame and outcome; curves: the precision-recall "
             "curves.</p><ul>", *links, "</ul>"]
+
+
+class _Metric(Mapping):
+    """The estimates (``part`` 0) or resampled values (``part`` 1) of every interval metric of one
+    adapter and view, each computed when first asked for."""
+
+    def __init__(self, intervals: "_LazyIntervals", key: tuple, part: int):
+        self._intervals, self._key, self._part = intervals, key, part
+
+    def __getitem__(self, metric: str):
+        return self._intervals.metric(self._key, metric)[self._part]
+
+    def __iter__(self):
+        from placebench.report import INTERVAL_METRICS
+
+        return iter(INTERVAL_METRICS)
+
+    def __len__(self) -> int:
+        from placebench.report import INTERVAL_METRICS
+
+        return len(INTERVAL_METRICS)
+
+
+def _lazy_intervals(queries: pd.DataFrame, *, settings):
+    """:class:`placebench.report.Intervals` that resample only the metrics a page shows: every metric
+    of the full images (the leaderboard's), only the one asked for of another view (recall@1 of a
+    crop needs no resampled AUC-PR). Each case's resamples depend on the case alone, so every figure
+    equals the one computed with all metrics at once."""
+    from placebench.report import INTERVAL_METRICS, Intervals
+    from placebench.pipeline import outcomes_of_frame
+    from placebench.stats import resampled
+    from placebench.views import FULL
+
+    class _LazyIntervals(Intervals):
+        def metric(self, key: tuple, metric: str) -> tuple[float, object]:
+            if (key, metric) not in self._cache:
+                protocol, pairs, adapter, view = key
+                runs = {f"{protocol}/{pair}": outcomes_of_frame(self._groups[(protocol, pair, adapter, view)])
+                        for pair in pairs}
+                wanted = INTERVAL_METRICS if view == FULL else {metric: INTERVAL_METRICS[metric]}
+                estimate, values = resampled(runs, wanted, settings=self.settings)
+                self._cache.update({(key, name): (estimate[name], values[name]) for name in wanted})
+            return self._cache[(key, metric)]
+
+        def resampled(self, protocol, pairs, adapter, view):
+            key = (protocol, tuple(pairs), adapter, view)
+            return _Metric(self, key, 0), _Metric(self, key, 1)
+
+    return _LazyIntervals(queries, settings=settings)
 
 
 def benchmark_page(name: str, merged: dict, out: Path) -> tuple[pd.DataFrame, dict]:
@@ -357,7 +413,7 @@ def benchmark_page(name: str, merged: dict, out: Path) -> tuple[pd.DataFrame, di
     metrics, curves, queries = merged["metrics"], merged["curves"], merged["queries"]
     adapters = list(merged["adapters"])
     settings = BootstrapSettings(**bench["statistics"])
-    intervals = report.Intervals(queries, settings=settings)
+    intervals = _lazy_intervals(queries, settings=settings)
     board, unranked = report.leaderboard(metrics, protocol=protocol, adapters=adapters, intervals=intervals)
     pairs = sorted(metrics[metrics["protocol"] == protocol]["pair"].unique())
     if not board.empty:
@@ -451,13 +507,7 @@ def build_site(bundles: list[str | Path], out: str | Path) -> None:
     try:
         (staging / "site.css").write_text(CSS)
         (staging / "site.js").write_text(JS)
-        boards = {}
-        for name, group in groups.items():
-            merged = _merged(group)
-            page = staging / name
-            page.mkdir()
-            boards[name] = (merged, *benchmark_page(name, merged, page))
-        write_text(_index(boards), staging / "index.html")
+        write_text(_index(_pages(groups, staging)), staging / "index.html")
         if out.exists():
             old = out.with_name(f".{out.name}-old")
             shutil.rmtree(old, ignore_errors=True)
@@ -469,6 +519,27 @@ def build_site(bundles: list[str | Path], out: str | Path) -> None:
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
+
+
+def _pages(groups: dict[str, list[Bundle]], staging: Path) -> dict:
+    """Every benchmark's page in ``staging``: name -> (merged results, leaderboard, labels). Pages are
+    independent, so two are built at a time where the machine has two cores, largest first."""
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    merged = {name: _merged(group) for name, group in groups.items()}
+    for name in merged:
+        (staging / name).mkdir()
+    workers = min(len(merged), os.cpu_count() or 1, 2)
+    if workers < 2:
+        return {name: (m, *benchmark_page(name, m, staging / name)) for name, m in merged.items()}
+    methods = multiprocessing.get_all_start_methods()
+    context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+    largest_first = sorted(merged, key=lambda name: -len(merged[name]["queries"]))
+    with ProcessPoolExecutor(workers, mp_context=context) as pool:
+        futures = {name: pool.submit(benchmark_page, name, merged[name], staging / name) for name in largest_first}
+        return {name: (m, *futures[name].result()) for name, m in merged.items()}
 
 
 def _index(boards: dict) -> str:

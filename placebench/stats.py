@@ -24,6 +24,7 @@ See docs/metrics.md for the defaults and a worked example.
 
 from __future__ import annotations
 
+import functools
 import math
 import zlib
 from collections.abc import Callable, Mapping, Sequence
@@ -79,10 +80,14 @@ def block_resamples(n: int, *, block_length: int, resamples: int, rng: np.random
     return rows[:, :n].astype(np.int64)
 
 
+@functools.lru_cache(maxsize=8)
 def case_resamples(case: str, n: int, settings: BootstrapSettings) -> np.ndarray:
-    """The resamples of the case named ``case`` (shape (resamples, n)): the same for every adapter."""
+    """The resamples of the case named ``case`` (shape (resamples, n), read-only): the same for every
+    adapter and view, so they are drawn once and kept (the last few cases)."""
     rng = np.random.default_rng([settings.seed, zlib.crc32(case.encode("utf-8"))])
-    return block_resamples(n, block_length=settings.block_length, resamples=settings.resamples, rng=rng)
+    rows = block_resamples(n, block_length=settings.block_length, resamples=settings.resamples, rng=rng)
+    rows.setflags(write=False)
+    return rows
 
 
 Metric = Callable[[Outcomes], float]
