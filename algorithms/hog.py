@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 from scipy.spatial.distance import cdist
 
-from placebench.adapters import DistanceAdapter
+from placebench.adapters import DescriptorAdapter
 
 
 @dataclass(frozen=True)
@@ -34,13 +34,13 @@ def _whole_blocks(side: int, block: int, cell: int) -> int:
     return block + cell * int(round((side - block) / cell))
 
 
-class HOG(DistanceAdapter):
+class HOG(DescriptorAdapter):
     name = "hog"
     label = "HOG"
     Params = HOGParams
     variants = {"hog": {}}
 
-    def descriptors(self, images: np.ndarray) -> np.ndarray:
+    def describe(self, images: np.ndarray) -> np.ndarray:
         """HOG descriptors.
 
         Parameters
@@ -65,5 +65,6 @@ class HOG(DistanceAdapter):
             rows.append(hog.compute(np.ascontiguousarray(image)).ravel())
         return np.stack(rows).astype(np.float32)
 
-    def distance_matrix(self, db: np.ndarray, query: np.ndarray) -> np.ndarray:
-        return cdist(self.descriptors(db), self.descriptors(query), metric="euclidean").astype(np.float32)
+    def compare(self, db_features: np.ndarray, query_features: np.ndarray, *, n_db: int) -> np.ndarray:
+        """Euclidean distances between descriptors, float32 (b, q)."""
+        return cdist(db_features, query_features, metric="euclidean").astype(np.float32)

@@ -35,7 +35,7 @@ class Precomputed(DistanceAdapter):
     def folder(self) -> str:
         return self.params.folder or os.environ.get("PLACEBENCH_DESCRIPTORS", "") or "descriptors"
 
-    def describe(self) -> dict[str, Any]:
+    def parameters(self) -> dict[str, Any]:
         return {"folder": self.folder()}
 
     def distance_matrix(self, db: np.ndarray, query: np.ndarray) -> np.ndarray:

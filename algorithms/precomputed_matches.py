@@ -33,7 +33,7 @@ class PrecomputedMatches(Matcher):
     def folder(self) -> str:
         return self.params.folder or os.environ.get("PLACEBENCH_MATCHES", "") or "matches"
 
-    def describe(self) -> dict[str, Any]:
+    def parameters(self) -> dict[str, Any]:
         return {"folder": self.folder()}
 
     def match(self, db: np.ndarray, query: np.ndarray) -> Matches:

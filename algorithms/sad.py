@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from placebench.adapters import DistanceAdapter
+from placebench.adapters import DescriptorAdapter
 from placebench.seqslam import patch_normalise, sad_matrix
 
 
@@ -23,18 +23,22 @@ class SADParams:
     """Map tiles of zero variance to 127 instead of the original's 0."""
 
 
-class SAD(DistanceAdapter):
+class SAD(DescriptorAdapter):
+    """Stages: patch normalisation, SAD per pixel, nearest match."""
+
     name = "sad"
     label = "SAD"
     Params = SADParams
     variants = {"sad": {}}
 
-    def distance_matrix(self, db: np.ndarray, query: np.ndarray) -> np.ndarray:
-        pixels = np.float32(db.shape[1] * db.shape[2])
-        distances = sad_matrix(self._prepare(db), self._prepare(query))
-        return np.divide(distances, pixels, out=distances)
-
-    def _prepare(self, images: np.ndarray) -> np.ndarray:
+    def describe(self, images: np.ndarray) -> np.ndarray:
+        """Patch-normalised images (unchanged when ``patch_size`` is 0), uint8 (N, H, W)."""
         if self.params.patch_size == 0:
             return images
         return patch_normalise(images, patch_size=self.params.patch_size, flat_to_127=self.params.flat_tiles_to_127)
+
+    def compare(self, db_features: np.ndarray, query_features: np.ndarray, *, n_db: int) -> np.ndarray:
+        """Sums of absolute differences divided by the pixels of an image, float32 (b, q)."""
+        pixels = np.float32(db_features.shape[1] * db_features.shape[2])
+        distances = sad_matrix(db_features, query_features)
+        return np.divide(distances, pixels, out=distances)

@@ -6,10 +6,20 @@ Snakemake wildcard and the file name of the adapter's results.
 
 Two kinds exist:
 
-- :class:`Matcher` turns a database and a query image set into one match per query.
-- :class:`DistanceAdapter` (a single-image method) gives a distance between every database and
-  every query image; its matches are the nearest database image, its score the distance.
-  Any distance adapter can run under the sequence search as ``seq(<variant>)``.
+- :class:`Matcher` turns a database and a query image set into one match per query, as a whole
+  (``match(db, query)``): for methods that fit none of the stages below.
+- :class:`DescriptorAdapter` declares its stages, which placebench runs (and tiles) itself:
+
+  - *fit* (optional, :attr:`~DescriptorAdapter.fits`): learn from training images first;
+  - *describe*: images -> features, one row per image, each row depending on its image alone
+    (computed once per traversal side and view, and cached);
+  - *compare*: a block of database features against a block of query features -> distances;
+  - *search*: :class:`NearestSearch` (the nearest database image of each query) or
+    :class:`SequenceSearch` (OpenSeqSLAM's contrast enhancement and sequence search).
+
+  :class:`DistanceAdapter` is a descriptor adapter whose features are the images themselves and
+  whose compare is its ``distance_matrix``. Any descriptor adapter with the nearest search runs
+  under the sequence search as ``seq(<variant>)``.
 
 Images are always grey ``uint8`` arrays of shape ``(N, H, W)``; adapters never modify them.
 """
@@ -19,9 +29,12 @@ from __future__ import annotations
 import abc
 import dataclasses
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from placebench.seqslam.search import SequenceParams
 
 
 @dataclass(frozen=True)
@@ -103,9 +116,12 @@ class Matcher(abc.ABC):
         Matches with m entries.
         """
 
-    def describe(self) -> dict[str, Any]:
+    def parameters(self) -> dict[str, Any]:
         """Parameters as a plain dict, for provenance."""
         return dataclasses.asdict(self.params)
+
+    def check_parameters(self) -> None:
+        """Raise ``ValueError`` naming the first invalid parameter, before any image is read."""
 
     def cannot_match(self, width: int, height: int) -> str | None:
         """Why the method cannot match images of ``width`` x ``height`` pixels; None if it can."""
@@ -116,8 +132,91 @@ class Matcher(abc.ABC):
         return None
 
 
-class DistanceAdapter(Matcher):
-    """A single-image method: a distance between every database image and every query image."""
+@dataclass(frozen=True)
+class NearestSearch:
+    """The search of a single-image method: the nearest database image of each query, whose
+    distance is the score, with the :data:`RANKING_DEPTH` nearest as the ranking."""
+
+
+@dataclass(frozen=True)
+class SequenceSearch:
+    """OpenSeqSLAM's local contrast enhancement and sequence search over the distances."""
+
+    params: SequenceParams
+
+
+class DescriptorAdapter(Matcher):
+    """An adapter made of stages that placebench runs: fit (optional), describe, compare, search.
+
+    placebench describes each image set once (for every view, and shares the features between
+    ``hog`` and ``seq(hog)``), then compares blocks of features (tiles) and searches the
+    distances. ``match`` is defined by the stages and cannot be overridden: a method that matches
+    otherwise is a :class:`Matcher`.
+    """
+
+    #: True if :meth:`fit` must run on training images before :meth:`describe`.
+    fits: ClassVar[bool] = False
+    #: The search over the distances; a subclass whose search depends on its parameters defines
+    #: it as a property.
+    search: ClassVar[NearestSearch | SequenceSearch] = NearestSearch()
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "match" in vars(cls):
+            raise TypeError(f"{cls.__name__} derives from DescriptorAdapter and defines match(): a descriptor "
+                            "adapter's matches come from its stages; derive from Matcher to match otherwise")
+
+    def fit(self, training_images: np.ndarray) -> None:
+        """Learn from training images (never the evaluated query images) before describing.
+
+        Parameters
+        ----------
+        training_images : ndarray of uint8, shape (N, H, W)
+        """
+        raise NotImplementedError(f"{type(self).__name__} declares fits = True but does not implement fit()")
+
+    @abc.abstractmethod
+    def describe(self, images: np.ndarray) -> np.ndarray:
+        """Features of each image; row i depends on image i alone.
+
+        Parameters
+        ----------
+        images : ndarray of uint8, shape (N, H, W)
+
+        Returns
+        -------
+        ndarray of shape (N, ...) of a numeric dtype (the adapter states which), finite.
+        """
+
+    @abc.abstractmethod
+    def compare(self, db_features: np.ndarray, query_features: np.ndarray, *, n_db: int) -> np.ndarray:
+        """Distances between a block of database features and a block of query features.
+
+        Parameters
+        ----------
+        db_features : ndarray, shape (b, ...), rows of :meth:`describe`'s output for database images.
+        query_features : ndarray, shape (q, ...), the same for query images.
+        n_db : number of database images of the whole case (the block may hold fewer).
+
+        Returns
+        -------
+        ndarray of float32, shape (b, q): rows database, columns query, lower is more similar; the
+        distance of a pair must not depend on the other rows of the blocks.
+        """
+
+    def match(self, db: np.ndarray, query: np.ndarray) -> Matches:
+        """The stages on a whole case: describe both sides, compare, search; the distances are
+        checked first (:func:`placebench.validation.check_distance_matrix`)."""
+        from placebench.validation import check_distance_matrix
+
+        self.check_parameters()
+        distances = self.compare(self.describe(db), self.describe(query), n_db=len(db))
+        return search_distances(check_distance_matrix(distances, n_db=len(db), n_query=len(query)), self.search)
+
+
+class DistanceAdapter(DescriptorAdapter):
+    """A single-image method given as a distance between every database and every query image:
+    its features are the images themselves, its compare is :meth:`distance_matrix`."""
 
     @abc.abstractmethod
     def distance_matrix(self, db: np.ndarray, query: np.ndarray) -> np.ndarray:
@@ -133,13 +232,21 @@ class DistanceAdapter(Matcher):
         ndarray of float32, shape (n, m): rows are database images, columns query images.
         """
 
-    def match(self, db: np.ndarray, query: np.ndarray) -> Matches:
-        """The nearest database image of each query; the distance matrix is checked first
-        (:func:`placebench.validation.check_distance_matrix`)."""
-        from placebench.validation import check_distance_matrix
+    def describe(self, images: np.ndarray) -> np.ndarray:
+        """The images themselves, uint8 (N, H, W)."""
+        return images
 
-        distances = check_distance_matrix(self.distance_matrix(db, query), n_db=len(db), n_query=len(query))
-        return nearest_matches(distances)
+    def compare(self, db_features: np.ndarray, query_features: np.ndarray, *, n_db: int) -> np.ndarray:
+        return self.distance_matrix(db_features, query_features)
+
+
+def search_distances(distances: np.ndarray, search: NearestSearch | SequenceSearch) -> Matches:
+    """The matches ``search`` finds in a whole distance matrix (n, m), rows database, columns query."""
+    if isinstance(search, SequenceSearch):
+        from placebench.sequence import run_sequence_search
+
+        return run_sequence_search(distances, search.params)
+    return nearest_matches(distances)
 
 
 #: How many database positions a single-image method ranks per query (recall@1..20).

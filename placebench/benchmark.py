@@ -20,7 +20,7 @@ from typing import Any
 import jsonschema
 import yaml
 
-from placebench.adapters import DistanceAdapter
+from placebench.adapters import DescriptorAdapter, NearestSearch
 from placebench.errors import InputError
 from placebench.registry import UnknownAdapterError, make_adapter, output_name
 from placebench.views import VIEWS
@@ -289,5 +289,5 @@ def _check_references(bench: Benchmark) -> None:
                 adapter = make_adapter(spec)
             except UnknownAdapterError as exc:
                 raise InputError(path, str(exc)) from exc
-            if not isinstance(adapter, DistanceAdapter):
+            if not (isinstance(adapter, DescriptorAdapter) and isinstance(adapter.search, NearestSearch)):
                 raise InputError(path, f"loop_closure adapter {spec!r} is not a single-image (distance) adapter")

@@ -6,6 +6,8 @@ Subcommands:
   database with any registered algorithm and write ``query_index,matched_db_index,score``.
 - ``placebench evaluate DB_DIR QUERY_DIR --ground-truth FILE --adapters sad,hog -o report/``: the
   workflow's full report of one pair of folders (:mod:`placebench.quick`).
+- ``placebench describe ADAPTER FRAMES --window xL-R -o features.npy``: an adapter's features of
+  a frame table (the workflow's describe job, :mod:`placebench.features`).
 - ``placebench export-views BENCHMARK --data DIR -o views/``: every case's and view's images
   (:mod:`placebench.exportviews`).
 - ``placebench export BENCHMARK.yaml -o BUNDLE`` and ``placebench publish BUNDLE... -o site/``:
@@ -147,10 +149,37 @@ def build_parser() -> argparse.ArgumentParser:
                          help="output CSV (written atomically)")
     convert.add_argument("--n-db", required=True, type=int, metavar="N", help="number of database (reference) images")
     convert.add_argument("--n-query", required=True, type=int, metavar="M", help="number of query images")
+    add_describe_parser(commands)
     add_evaluate_parser(commands)
     add_export_views_parser(commands)
     add_site_commands(commands)
     return parser
+
+
+def add_describe_parser(commands) -> None:
+    describe = commands.add_parser(
+        "describe",
+        help="write an adapter's features of a frame table through a column window (the workflow's describe job)",
+        description=(
+            "Describe every frame of FRAMES (a frame table) seen through a column window with the describe stage "
+            "of ADAPTER, and write the features to FEATURES.npy (row i for frame i) with their provenance in "
+            "FEATURES.json, both atomically. A window the adapter cannot match is written with no rows and the "
+            "reason in its provenance."
+        ),
+    )
+    describe.add_argument("adapter", metavar="ADAPTER", help="a variant that declares a describe stage, e.g. hog")
+    describe.add_argument("frames", metavar="FRAMES", type=Path, help="frame table (Parquet) of one case side")
+    describe.add_argument("--window", default="full", metavar="WINDOW",
+                          help="columns to keep: full (default) or xL-R for columns L..R-1 (0-based)")
+    describe.add_argument("-o", "--out", required=True, type=Path, metavar="FEATURES.npy", help="features file")
+
+
+def run_describe(args: argparse.Namespace) -> int:
+    from placebench.features import describe_frames
+
+    describe_frames(args.adapter, args.frames, window=args.window, out=args.out)
+    print(f"{PROG} describe: features of {args.frames} ({args.window}) written to {args.out}")
+    return 0
 
 
 def add_export_views_parser(commands) -> None:
@@ -320,19 +349,11 @@ def configure(adapter: Matcher, overrides: dict[str, Any], texts: dict[str, str]
 
 
 def validate(adapter: Matcher) -> None:
-    """Check the parameters before any image is read; CommandError naming the option."""
-    from placebench.seqslam.search import check_sequence_params
-
-    params = adapter.params
-    names = _field_names(params)
-    if "patch_normalisation" in names and params.patch_size < 1:
-        raise CommandError(f"--patch-size must be a positive integer, got {params.patch_size}")
-    if {"ds", "vmin", "vmax", "R", "Rwindow"} <= set(names):
-        sequence = params.sequence() if hasattr(params, "sequence") else params
-        try:
-            check_sequence_params(sequence)
-        except ValueError as exc:
-            raise CommandError(str(exc)) from None
+    """Check the parameters before any image is read (the adapter's own check); CommandError."""
+    try:
+        adapter.check_parameters()
+    except ValueError as exc:
+        raise CommandError(str(exc)) from None
 
 
 def matches_csv(matches: Matches) -> str:
@@ -349,11 +370,14 @@ def matches_csv(matches: Matches) -> str:
 
 
 def minimum_frames(adapter: Matcher) -> int:
-    """The fewest images a folder must hold: ds + 1 for sequence matching, else 1."""
-    ds = getattr(adapter.params, "ds", None)
-    if ds is None:
+    """The fewest images a folder must hold: ds + 1 for a sequence search, else 1."""
+    from placebench.adapters import DescriptorAdapter, SequenceSearch
+
+    search = adapter.search if isinstance(adapter, DescriptorAdapter) else None
+    if not isinstance(search, SequenceSearch):
         return 1
-    return int(ds) + int(ds) % 2 + 1
+    ds = int(search.params.ds)
+    return ds + ds % 2 + 1
 
 
 def run_match(args: argparse.Namespace) -> int:
@@ -421,6 +445,8 @@ def main(argv: list[str] | None = None) -> int:
             return run_match(args)
         if args.command == "convert-gt":
             return run_convert(args)
+        if args.command == "describe":
+            return run_describe(args)
         if args.command == "evaluate":
             return run_evaluate(args)
         if args.command == "export-views":

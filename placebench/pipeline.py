@@ -225,17 +225,20 @@ def _first_valid(positions: pd.DataFrame, *, source) -> tuple[float, float]:
 
 def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: dict[str, str | Path],
                 plan: str | Path | None = None, tiles: list[str | Path] | None = None,
-                case: str | None = None) -> None:
+                features: str | Path | None = None, case: str | None = None) -> None:
     """Run one adapter on a case, once per view; ``views`` maps view name -> output path.
 
     With ``plan`` (the case's tile plan, for an adapter that :mod:`placebench.tiles` can tile) the
     matches come from the tiles: ``tiles`` lists every tile file in the plan's order; without
-    them (a case of one tile) the tiles are computed here. Without ``plan`` the adapter's
+    them (a case of one tile) the tiles are computed here, from the case's features folder
+    ``features`` (:mod:`placebench.features`) or, without it, from the images. Without ``plan`` the adapter's
     ``match()`` runs on the whole case. The adapter sees read-only images and every output is
     checked; a failure raises :class:`~placebench.validation.AdapterError` naming the adapter,
     ``case`` (e.g. ``embedded/seasons/summer-winter``) and the view, and writes nothing.
     """
-    from placebench.tiles import match_case, read_case_plan, read_tile_plan, view_not_possible
+    from placebench.tiles import (
+        case_features, match_case, match_case_features, read_case_plan, read_tile_plan, view_not_possible,
+    )
     from placebench.validation import check_matches, guard, read_only
 
     with guard(adapter_spec, case=case):
@@ -252,6 +255,11 @@ def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: 
         found = match_case(adapter, None, None, plan=tile_plan, views=names,
                            tiles=dict(zip(tile_plan.tiles, tiles)), skip=list(impossible), label=adapter_spec,
                            case=case)
+    elif plan is not None and features is not None:
+        tile_plan = read_case_plan(plan, db=db, n_db=len(db_table), query=query, n_query=len(query_table))
+        found = match_case_features(adapter, case_features(adapter_spec, plan=tile_plan, features=features,
+                                                           width=db_table.width, views=names),
+                                    plan=tile_plan, views=names, skip=list(impossible), label=adapter_spec, case=case)
     elif plan is not None:
         tile_plan = read_case_plan(plan, db=db, n_db=len(db_table), query=query, n_query=len(query_table))
         found = match_case(adapter, db_table.images, query_table.images, plan=tile_plan, views=names,
@@ -268,7 +276,7 @@ def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: 
         with guard(adapter_spec, case=case, view=name):
             check_matches(found[name], n_db=len(db_table), n_query=len(query_table))
     for view_name, out in views.items():
-        meta = {"adapter": adapter_spec, "label": display_label(adapter_spec), "parameters": adapter.describe(),
+        meta = {"adapter": adapter_spec, "label": display_label(adapter_spec), "parameters": adapter.parameters(),
                 "view": view_name}
         if view_name in impossible:
             # not run: an empty matches file that says why; evaluation leaves the view out
@@ -402,7 +410,8 @@ def loop_closure(bench: Benchmark, sequence: str, adapter_spec: str, *, frames: 
     tables = [read_frame_table(path) for path in frames]
     images = read_only(np.concatenate([t.images for t in tables]))
     with guard(adapter_spec, case=f"{bench.name}/loops/{sequence}"):
-        distances = check_distance_matrix(adapter.distance_matrix(images, images), n_db=len(images),
+        features = read_only(adapter.describe(images))
+        distances = check_distance_matrix(adapter.compare(features, features, n_db=len(images)), n_db=len(images),
                                           n_query=len(images))
     exclusion = int(bench.loop_closure["exclusion_frames"])
     self_similarity_figure(distances, path=out_figure, title=f"{sequence}: {adapter.label} self-similarity")

@@ -3,7 +3,7 @@
 Adding an algorithm means writing one module in ``algorithms/`` (or, for a separate package,
 declaring it under the ``placebench.adapters`` entry-point group). Each adapter class lists its
 named variants; a variant name is the stable output name used in file paths and reports.
-``seq(<variant>)`` runs any distance adapter's variant under the sequence search; its output
+``seq(<variant>)`` runs any single-image descriptor adapter's variant under the sequence search; its output
 name is ``seq-<variant>``.
 """
 
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from functools import cache
 from importlib.metadata import entry_points
 
-from placebench.adapters import DistanceAdapter, Matcher
+from placebench.adapters import DescriptorAdapter, Matcher, NearestSearch
 
 ENTRY_POINT_GROUP = "placebench.adapters"
 _SEQ = re.compile(r"^seq\((?P<inner>[A-Za-z0-9_.-]+)\)$|^seq-(?P<inner2>[A-Za-z0-9_.-]+)$")
@@ -133,6 +133,12 @@ def output_name(spec: str) -> str:
     return spec
 
 
+def inner_spec(spec: str) -> str | None:
+    """The inner variant of ``seq(<variant>)`` / ``seq-<variant>``; None for any other spec."""
+    match = _SEQ.match(spec)
+    return (match.group("inner") or match.group("inner2")) if match else None
+
+
 def make_adapter(spec: str) -> Matcher:
     """Instantiate an adapter from a variant name or ``seq(<variant>)`` / ``seq-<variant>``."""
     match = _SEQ.match(spec)
@@ -140,7 +146,7 @@ def make_adapter(spec: str) -> Matcher:
         from placebench.sequence import SequenceMatcher
 
         inner = make_adapter(match.group("inner") or match.group("inner2"))
-        if not isinstance(inner, DistanceAdapter):
+        if not (isinstance(inner, DescriptorAdapter) and isinstance(inner.search, NearestSearch)):
             raise UnknownAdapterError(
                 f"seq({inner.name}) needs a single-image (distance) adapter; {inner.name!r} is a matcher"
             )

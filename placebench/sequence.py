@@ -1,8 +1,8 @@
-"""The sequence search as a matcher around any single-image (distance) adapter: ``seq(<adapter>)``.
+"""The sequence search after any single-image descriptor adapter's stages: ``seq(<adapter>)``.
 
-The inner adapter's distance matrix (rows database, columns query) goes through OpenSeqSLAM's
-local contrast enhancement (unless switched off) and sequence search. The matrix returned by
-the inner adapter is enhanced in place, so no second n x m matrix is held.
+The inner adapter describes and compares; its distance matrix (rows database, columns query) then
+goes through OpenSeqSLAM's local contrast enhancement (unless switched off) and sequence search.
+The matrix is enhanced in place, so no second n x m matrix is held.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from placebench.adapters import DistanceAdapter, Matcher, Matches
+from placebench.adapters import DescriptorAdapter, Matches, NearestSearch, SequenceSearch
 from placebench.seqslam.contrast import enhance_contrast
 from placebench.seqslam.search import SequenceParams, check_sequence_params, effective_ds, sequence_search
 
@@ -46,12 +46,12 @@ def run_sequence_search(distances: np.ndarray, params: SequenceParams) -> Matche
     )
 
 
-class SequenceMatcher(Matcher):
-    """``seq(<inner>)``: OpenSeqSLAM's sequence search over the inner adapter's distances.
+class SequenceMatcher(DescriptorAdapter):
+    """``seq(<inner>)``: the inner adapter's fit, describe and compare, then OpenSeqSLAM's sequence search.
 
     Parameters
     ----------
-    inner : the single-image adapter whose ``distance_matrix`` is searched.
+    inner : a descriptor adapter with the nearest search (a single-image method).
     params : SequenceParams, OpenSeqSLAM's defaults when omitted; keyword overrides may follow.
     """
 
@@ -62,23 +62,34 @@ class SequenceMatcher(Matcher):
     #: Not registered on its own: the registry builds it from ``seq(<variant>)``.
     variants: dict[str, dict[str, Any]] = {}
 
-    def __init__(self, inner: DistanceAdapter, params: SequenceParams | None = None, /, **overrides: Any) -> None:
-        if not isinstance(inner, DistanceAdapter):
-            raise TypeError(f"seq(...) needs a single-image (distance) adapter, got {type(inner).__name__}")
+    def __init__(self, inner: DescriptorAdapter, params: SequenceParams | None = None, /, **overrides: Any) -> None:
+        if not (isinstance(inner, DescriptorAdapter) and isinstance(inner.search, NearestSearch)):
+            raise TypeError(f"seq(...) needs a single-image (descriptor) adapter, got {type(inner).__name__}")
         super().__init__(params, **overrides)
         self.inner = inner
         self.name = f"seq({inner.name})"
         self.label = f"seq({inner.label})"
+        self.fits = inner.fits
+
+    @property
+    def search(self) -> SequenceSearch:
+        return SequenceSearch(self.params)
+
+    def check_parameters(self) -> None:
+        self.inner.check_parameters()
+        check_sequence_params(self.params)
 
     def cannot_match(self, width: int, height: int) -> str | None:
         return self.inner.cannot_match(width, height)
 
-    def match(self, db: np.ndarray, query: np.ndarray) -> Matches:
-        from placebench.validation import check_distance_matrix
+    def fit(self, training_images: np.ndarray) -> None:
+        self.inner.fit(training_images)
 
-        check_sequence_params(self.params)
-        distances = check_distance_matrix(self.inner.distance_matrix(db, query), n_db=len(db), n_query=len(query))
-        return run_sequence_search(distances, self.params)
+    def describe(self, images: np.ndarray) -> np.ndarray:
+        return self.inner.describe(images)
 
-    def describe(self) -> dict[str, Any]:
-        return {"inner": self.inner.name, "inner_params": self.inner.describe(), **dataclasses.asdict(self.params)}
+    def compare(self, db_features: np.ndarray, query_features: np.ndarray, *, n_db: int) -> np.ndarray:
+        return self.inner.compare(db_features, query_features, n_db=n_db)
+
+    def parameters(self) -> dict[str, Any]:
+        return {"inner": self.inner.name, "inner_params": self.inner.parameters(), **dataclasses.asdict(self.params)}

@@ -6,7 +6,10 @@ Use it from a test suite::
     def test_my_adapter():
         check_adapter(MyAdapter)
 
-Each check raises ``AssertionError`` with a message saying what is wrong.
+Each check raises ``AssertionError`` with a message saying what is wrong. A
+:class:`~placebench.adapters.DescriptorAdapter` has every stage it declares checked on its own
+(:func:`check_stages`): fit, describe (one row per image, each row depending on its image alone),
+compare (float32 blocks equal to the blocks of the whole matrix) and its search.
 """
 
 from __future__ import annotations
@@ -16,8 +19,8 @@ import inspect
 
 import numpy as np
 
-from placebench.adapters import DistanceAdapter, Matcher, Matches
-from placebench.validation import ContractViolation, check_distance_matrix
+from placebench.adapters import DescriptorAdapter, Matcher, Matches, NearestSearch, SequenceSearch, search_distances
+from placebench.validation import ContractViolation, check_distance_matrix, check_features
 from placebench.validation import check_matches as check_matches_form
 
 SIZES = ((32, 64), (32, 48))
@@ -45,32 +48,106 @@ def check_class(cls: type[Matcher]) -> None:
     for variant, overrides in cls.variants.items():
         unknown = set(overrides) - fields
         assert not unknown, f"variant {variant!r} sets unknown parameters {sorted(unknown)}"
+    if issubclass(cls, DescriptorAdapter):
+        search = cls().search
+        assert isinstance(search, (NearestSearch, SequenceSearch)), (
+            f"{cls.__name__}.search must be NearestSearch() or SequenceSearch(params), got {search!r}")
+        if cls.fits:
+            assert cls.fit is not DescriptorAdapter.fit, f"{cls.__name__} declares fits = True but does not implement fit()"
+
+
+def _unchanged(arrays: list[np.ndarray], copies: list[np.ndarray], stage: str) -> None:
+    assert all(np.array_equal(a, c) for a, c in zip(arrays, copies)), f"adapter modified its input images ({stage})"
+
+
+def _violation(check, *args, **kwargs):
+    try:
+        return check(*args, **kwargs)
+    except ContractViolation as exc:
+        raise AssertionError(str(exc)) from None
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal to float32 rounding, as :func:`~placebench.validation.check_reproducible` accepts."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    return a.shape == b.shape and bool(np.all(np.abs(a - b) <= 1e-4 * np.maximum(np.abs(a), np.abs(b)) + 1e-6))
+
+
+def training_images(*, height: int, width: int, n: int = 24) -> np.ndarray:
+    """Training images for :meth:`~placebench.adapters.DescriptorAdapter.fit`: a route of their own
+    (never the images the contract then matches)."""
+    return synthetic_route(n, height=height, width=width, seed=7)
+
+
+def check_stages(adapter: DescriptorAdapter, db: np.ndarray, query: np.ndarray) -> np.ndarray:
+    """Each stage of a descriptor adapter on its own; returns the distance matrix of ``db`` x ``query``.
+
+    - fit (when declared) on :func:`training_images`, which it must leave unchanged;
+    - describe: a numeric, finite array with one row per image, the input unchanged, each row
+      depending on its image alone (a block of images described alone gives the same rows);
+    - compare: float32 of shape (n_db, n_query), finite, the features unchanged, and any block of
+      database and query rows compared alone (with the whole case's ``n_db``) gives the block of
+      the whole matrix;
+    - the search declared is one placebench runs (NearestSearch or SequenceSearch).
+    """
+    height, width = db.shape[1:]
+    if adapter.fits:
+        training = training_images(height=height, width=width)
+        copy = training.copy()
+        try:
+            adapter.fit(training)
+        except Exception as exc:
+            raise AssertionError(f"fit() raised {type(exc).__name__}: {exc}") from exc
+        _unchanged([training], [copy], "fit")
+    copies = [db.copy(), query.copy()]
+    features = []
+    for images in (db, query):
+        described = _violation(check_features, adapter.describe(images), n_images=len(images))
+        _unchanged([db, query], copies, "describe")
+        half = len(images) // 2
+        for a, b in ((0, half), (half, len(images))):
+            alone = adapter.describe(images[a:b].copy())
+            assert isinstance(alone, np.ndarray) and alone.shape[1:] == described.shape[1:] and \
+                _close(alone, described[a:b]), (
+                f"describe is not per image: images {a}..{b - 1} described alone give other features than "
+                "in the whole set; a frame's features must depend on its image alone")
+        features.append(described)
+    db_features, query_features = features
+    feature_copies = [db_features.copy(), query_features.copy()]
+    distances = _violation(check_distance_matrix, adapter.compare(db_features, query_features, n_db=len(db)),
+                           n_db=len(db), n_query=len(query))
+    assert distances.dtype == np.float32, f"compare must return float32, got {distances.dtype}"
+    _unchanged([db_features, query_features], feature_copies, "compare")
+    rows, cols = (len(db) // 3, len(db) - 2), (len(query) // 4, len(query) - 1)
+    block = adapter.compare(db_features[rows[0]:rows[1]], query_features[cols[0]:cols[1]], n_db=len(db))
+    assert isinstance(block, np.ndarray) and _close(block, distances[rows[0]:rows[1], cols[0]:cols[1]]), (
+        f"compare of database rows {rows[0]}..{rows[1] - 1} and query rows {cols[0]}..{cols[1] - 1} alone is not "
+        "that block of the whole matrix: a distance must depend on its pair alone (and on n_db)")
+    assert isinstance(adapter.search, (NearestSearch, SequenceSearch)), f"unknown search {adapter.search!r}"
+    return distances
 
 
 def check_matches(adapter: Matcher, db: np.ndarray, query: np.ndarray) -> Matches:
     """Run ``adapter`` once and check its output's form; return the matches.
 
-    The form is checked before anything else: a distance adapter's matrix (shape, floating
-    dtype, finite entries), then the matches (type, length, int64 indices in range, a finite
-    score for every matched query), then that the input images were left unchanged.
+    The form is checked before anything else: a descriptor adapter's stages
+    (:func:`check_stages`), then the matches (type, length, int64 indices in range, a finite
+    score for every matched query), then that the input images were left unchanged. A descriptor
+    adapter's matches must be its search over its compare's distances.
     """
     db_copy, query_copy = db.copy(), query.copy()
-    if isinstance(adapter, DistanceAdapter):
-        try:
-            distances = check_distance_matrix(adapter.distance_matrix(db, query), n_db=len(db), n_query=len(query))
-        except ContractViolation as exc:
-            raise AssertionError(str(exc)) from None
-        assert distances.dtype == np.float32, f"distance matrix must be float32, got {distances.dtype}"
-        assert np.array_equal(db, db_copy) and np.array_equal(query, query_copy), "adapter modified its input images"
+    distances = check_stages(adapter, db, query) if isinstance(adapter, DescriptorAdapter) else None
     try:
         found = adapter.match(db, query)
     except Exception as exc:  # the kit reports what went wrong, whatever the adapter raised
         raise AssertionError(f"match() raised {type(exc).__name__}: {exc}") from exc
-    assert np.array_equal(db, db_copy) and np.array_equal(query, query_copy), "adapter modified its input images"
-    try:
-        check_matches_form(found, n_db=len(db), n_query=len(query))
-    except ContractViolation as exc:
-        raise AssertionError(str(exc)) from None
+    _unchanged([db, query], [db_copy, query_copy], "match")
+    _violation(check_matches_form, found, n_db=len(db), n_query=len(query))
+    if distances is not None:
+        expected = search_distances(distances, adapter.search)
+        assert np.array_equal(found.matched_db_index, expected.matched_db_index) and \
+            np.array_equal(found.score, expected.score, equal_nan=True), \
+            "match() is not the declared search over the compared distances"
     return found
 
 

@@ -1,22 +1,23 @@
-"""Tiles: an adapter's quadratic work on a case, one block of database frames against one block
-of query frames at a time.
+"""Tiles: a descriptor adapter's quadratic work on a case, one block of database frames against
+one block of query frames at a time.
 
 A case with ``n_db`` database and ``n_query`` query frames is cut into row blocks and column
-blocks of ``size`` frames (:class:`TilePlan`). A tile holds the distances of one row block
-against one column block for every view, float32 of shape ``(views, rows, columns)``. A tile is
-computed on its own (a separate job); the match step then reads the tiles a column strip at a
-time:
+blocks of ``size`` frames (:class:`TilePlan`). A tile holds the distances (the adapter's
+*compare* stage on its features, :class:`~placebench.adapters.DescriptorAdapter`) of one row
+block against one column block for every view, float32 of shape ``(views, rows, columns)``. A
+tile is computed on its own (a separate job, from the features the describe job wrote); the
+match step then reads the tiles a column strip at a time, by the adapter's declared search:
 
-- a single-image (distance) adapter: the nearest database frame of each query column;
-- a sequence adapter (SeqSLAM, ``seq(...)``): local contrast enhancement of every row from the
-  rows ``R/2`` above and below it (read across tile borders), the global minimum (combined from
-  every tile's minimum), then the sequence search of each column strip with the ``ds/2`` query
-  columns on either side (read from the neighbouring strips).
+- :class:`~placebench.adapters.NearestSearch`: the nearest database frame of each query column;
+- :class:`~placebench.adapters.SequenceSearch` (SeqSLAM, ``seq(...)``): local contrast
+  enhancement of every row from the rows ``R/2`` above and below it (read across tile borders),
+  the global minimum (combined from every tile's minimum), then the sequence search of each
+  column strip with the ``ds/2`` query columns on either side (read from the neighbouring strips).
 
 Every step works on exact blocks of what the whole-matrix computation does, so the matches do not
 depend on the tile size. Adapters that only implement ``match()`` cannot be tiled and run as one job.
-A distance adapter is tiled on the contract that the distance of a pair does not depend on the
-other images of the call.
+A descriptor adapter is tiled on the contract that a frame's features depend on its image alone
+and the distance of a pair on that pair alone.
 """
 
 from __future__ import annotations
@@ -32,11 +33,13 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
-from placebench.adapters import RANKING_DEPTH, DistanceAdapter, Matches, Matcher, nearest_matches
+from placebench.adapters import RANKING_DEPTH, DescriptorAdapter, Matches, Matcher, SequenceSearch, nearest_matches
 from placebench.atomic import atomic_path, write_json
 from placebench.errors import InputError
 from placebench.seqslam.search import SequenceParams
-from placebench.validation import AdapterError, check_distance_matrix, check_reproducible, guard, read_only
+from placebench.validation import (
+    AdapterError, check_distance_matrix, check_features, check_reproducible, guard, read_only,
+)
 from placebench.views import apply_view
 
 #: A tile whose output path equals this variable's value fails (to test failure handling).
@@ -124,64 +127,16 @@ def tile_files(directory: str | Path, plan: TilePlan) -> dict[tuple[int, int], s
 # -- how an adapter is tiled -----------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class NearestTiling:
-    """A single-image method: distance blocks, then the nearest database frame of each query."""
-
-    adapter: DistanceAdapter
-
-    def distances(self, db: np.ndarray, query: np.ndarray, *, n_db: int) -> np.ndarray:
-        return self.adapter.distance_matrix(db, query)
-
-
-@dataclass(frozen=True)
-class SequenceTiling:
-    """A sequence method: difference blocks, contrast enhancement, sequence search.
-
-    ``adapter`` is a ``seq(...)`` :class:`~placebench.sequence.SequenceMatcher` (blocks of its
-    inner adapter's distances) or SeqSLAM (blocks of its difference matrix, which divides by the
-    number of database frames of the whole case).
-    """
-
-    adapter: Matcher
-    params: SequenceParams
-
-    def distances(self, db: np.ndarray, query: np.ndarray, *, n_db: int) -> np.ndarray:
-        from placebench.sequence import SequenceMatcher
-
-        if isinstance(self.adapter, SequenceMatcher):
-            return self.adapter.inner.distance_matrix(db, query)
-        from placebench.seqslam import difference_matrix
-
-        prepare = self.adapter.preprocess
-        return difference_matrix(prepare(db), prepare(query), divisor=n_db)
-
-
-def tiling_of(adapter: Matcher) -> NearestTiling | SequenceTiling | None:
-    """How ``adapter`` is computed by tiles; None when it cannot be (it runs as one job).
-
-    Tiled: SeqSLAM, ``seq(...)`` and distance adapters that keep the nearest-match ``match()``.
-    Not tiled: any other matcher, including a distance adapter with its own ``match()``.
-    """
-    from algorithms.seqslam import SeqSLAM
-    from placebench.seqslam.search import check_sequence_params
-    from placebench.sequence import SequenceMatcher
-
-    if isinstance(adapter, SequenceMatcher) and type(adapter).match is SequenceMatcher.match:
-        check_sequence_params(adapter.params)
-        return SequenceTiling(adapter, adapter.params)
-    if isinstance(adapter, SeqSLAM) and type(adapter).match is SeqSLAM.match:
-        if adapter.params.patch_size < 1:
-            raise ValueError(f"patch_size must be a positive integer, got {adapter.params.patch_size!r}")
-        check_sequence_params(adapter.params.sequence())
-        return SequenceTiling(adapter, adapter.params.sequence())
-    if isinstance(adapter, DistanceAdapter) and type(adapter).match is DistanceAdapter.match:
-        return NearestTiling(adapter)
-    return None
-
-
 def is_tiled(adapter: Matcher) -> bool:
-    return tiling_of(adapter) is not None
+    """True for an adapter that declares its stages (a :class:`DescriptorAdapter`); a matcher
+    that only implements ``match()`` runs as one job on the whole case."""
+    return isinstance(adapter, DescriptorAdapter)
+
+
+def _descriptor_adapter(adapter: Matcher) -> DescriptorAdapter:
+    if not is_tiled(adapter):
+        raise TypeError(f"{type(adapter).__name__} only implements match() and cannot be tiled")
+    return adapter
 
 
 # -- tiles -----------------------------------------------------------------------------------------
@@ -189,12 +144,8 @@ def is_tiled(adapter: Matcher) -> bool:
 
 def compute_tile(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, plan: TilePlan, row: int, col: int,
                  views: Sequence[str], label: str | None = None, case: str | None = None) -> np.ndarray:
-    """One tile: row block ``row`` of ``db`` against column block ``col`` of ``query``, every view.
-
-    The adapter sees read-only images, and every distance block it returns is checked
-    (:func:`~placebench.validation.check_distance_matrix`); a failure is an
-    :class:`~placebench.validation.AdapterError` naming ``label`` (default: the adapter's name),
-    ``case`` and the view.
+    """One tile: row block ``row`` of ``db`` against column block ``col`` of ``query``, every view,
+    from the images (each block described here; :func:`compare_tile` starts from features).
 
     Parameters
     ----------
@@ -205,23 +156,78 @@ def compute_tile(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, plan: T
     -------
     ndarray of float32, shape (len(views), rows, columns)
     """
-    tiling = tiling_of(adapter)
-    if tiling is None:
-        raise TypeError(f"{type(adapter).__name__} only implements match() and cannot be tiled")
+    adapter = _descriptor_adapter(adapter)
     if (len(db), len(query)) != (plan.n_db, plan.n_query):
         raise ValueError(f"the plan is for {plan.n_db} x {plan.n_query} frames, got {len(db)} x {len(query)}")
     (a, b), (c, d) = plan.rows[row], plan.columns[col]
-    out = np.empty((len(views), b - a, d - c), np.float32)
     db_block, query_block = read_only(db[a:b]), read_only(query[c:d])
-    for k, name in enumerate(views):
+    features = {}
+    for name in views:
         db_view, query_view = apply_view(db_block, query_block, name)
         if view_not_possible(adapter, db_view, query_view):
-            out[k] = np.nan  # never read: the view is not run for this adapter
+            features[name] = None
             continue
         with guard(label or adapter.name, case=case, view=name):
-            distances = check_distance_matrix(tiling.distances(db_view, query_view, n_db=plan.n_db),
-                                              n_db=b - a, n_query=d - c)
-            check_reproducible(partial(tiling.distances, n_db=plan.n_db), db_view, query_view, distances)
+            features[name] = (describe_images(adapter, db_view), describe_images(adapter, query_view))
+    return compare_tile(adapter, features, plan=plan, row=row, col=col, label=label, case=case)
+
+
+def describe_case(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, views: Sequence[str],
+                  label: str | None = None, case: str | None = None) -> dict[str, tuple[np.ndarray, np.ndarray] | None]:
+    """The features of a whole case, once per view: view -> (database features, query features),
+    None for a view the adapter cannot match."""
+    adapter = _descriptor_adapter(adapter)
+    features = {}
+    db, query = read_only(db), read_only(query)
+    for name in views:
+        db_view, query_view = apply_view(db, query, name)
+        if view_not_possible(adapter, db_view, query_view):
+            features[name] = None
+            continue
+        with guard(label or adapter.name, case=case, view=name):
+            features[name] = (describe_images(adapter, db_view), describe_images(adapter, query_view))
+    return features
+
+
+def describe_images(adapter: DescriptorAdapter, images: np.ndarray) -> np.ndarray:
+    """The adapter's features of ``images`` (uint8 (N, H, W)), checked
+    (:func:`~placebench.validation.check_features`) and read-only."""
+    return read_only(check_features(adapter.describe(read_only(images)), n_images=len(images)))
+
+
+def compare_tile(adapter: Matcher, features: Mapping[str, tuple[np.ndarray, np.ndarray] | None], *, plan: TilePlan,
+                 row: int, col: int, label: str | None = None, case: str | None = None) -> np.ndarray:
+    """One tile from features: ``features`` maps each view, in order, to the (database rows of
+    the row block, query rows of the column block) of the adapter's features, or to None for a
+    view the adapter cannot match (its distances are NaN, never read).
+
+    Every distance block the adapter's compare returns is checked
+    (:func:`~placebench.validation.check_distance_matrix`, :func:`~placebench.validation.check_reproducible`);
+    a failure is an :class:`~placebench.validation.AdapterError` naming ``label`` (default: the
+    adapter's name), ``case`` and the view.
+
+    Returns
+    -------
+    ndarray of float32, shape (len(features), rows, columns)
+    """
+    adapter = _descriptor_adapter(adapter)
+    with guard(label or adapter.name, case=case):
+        adapter.check_parameters()
+    (a, b), (c, d) = plan.rows[row], plan.columns[col]
+    out = np.empty((len(features), b - a, d - c), np.float32)
+    compare = partial(adapter.compare, n_db=plan.n_db)
+    for k, (name, pair) in enumerate(features.items()):
+        if pair is None:
+            out[k] = np.nan
+            continue
+        db_features, query_features = pair
+        if (len(db_features), len(query_features)) != (b - a, d - c):
+            raise ValueError(f"tile {tile_name(row, col)} needs {b - a} x {d - c} feature rows, "
+                             f"got {len(db_features)} x {len(query_features)} for view {name}")
+        with guard(label or adapter.name, case=case, view=name):
+            db_features, query_features = read_only(db_features), read_only(query_features)
+            distances = check_distance_matrix(compare(db_features, query_features), n_db=b - a, n_query=d - c)
+            check_reproducible(compare, db_features, query_features, distances)
             out[k] = distances
     return out
 
@@ -299,13 +305,11 @@ class TileGrid:
 
 
 def match_tiles(adapter: Matcher, grid: TileGrid, *, view: int) -> Matches:
-    """Matches of ``adapter`` for one view from the tiles, a column strip at a time."""
-    tiling = tiling_of(adapter)
-    if isinstance(tiling, SequenceTiling):
-        return _sequence_matches(grid, view=view, params=tiling.params)
-    if isinstance(tiling, NearestTiling):
-        return _nearest_matches(grid, view=view)
-    raise TypeError(f"{type(adapter).__name__} only implements match() and cannot be tiled")
+    """Matches of ``adapter`` for one view from the tiles, a column strip at a time, by its search."""
+    search = _descriptor_adapter(adapter).search
+    if isinstance(search, SequenceSearch):
+        return _sequence_matches(grid, view=view, params=search.params)
+    return _nearest_matches(grid, view=view)
 
 
 def _nearest_matches(grid: TileGrid, *, view: int) -> Matches:
@@ -398,25 +402,65 @@ def match_case(adapter: Matcher, db: np.ndarray | None, query: np.ndarray | None
     view name -> Matches with ``plan.n_query`` entries, for every view not skipped.
     """
     if tiles is None:
-        arrays = {(r, c): compute_tile(adapter, db, query, plan=plan, row=r, col=c, views=views, label=label,
-                                        case=case)
-                  for r, c in plan.tiles}
+        features = describe_case(adapter, db, query, views=views, label=label, case=case)
+        arrays = {}
+        for r, c in plan.tiles:
+            (a, b), (cc, d) = plan.rows[r], plan.columns[c]
+            blocks_of = {name: None if pair is None else (pair[0][a:b], pair[1][cc:d]) for name, pair in features.items()}
+            arrays[(r, c)] = compare_tile(adapter, blocks_of, plan=plan, row=r, col=c, label=label, case=case)
         grid = TileGrid(plan, arrays)
     else:
         grid = TileGrid.from_files(plan, tiles, views=len(views))
     return {name: match_tiles(adapter, grid, view=k) for k, name in enumerate(views) if name not in skip}
 
 
-def run_tile(adapter_spec: str, *, db: str | Path, query: str | Path, plan: str | Path, row: int, col: int,
+def feature_blocks(features: Mapping[str, tuple], *, plan: TilePlan, row: int,
+                   col: int) -> dict[str, tuple[np.ndarray, np.ndarray] | None]:
+    """view -> (database rows of row block ``row``, query rows of column block ``col``) of the
+    case's features (:func:`placebench.features.read_case_features`), None for a view not run."""
+    from placebench.features import not_run_reason
+
+    (a, b), (c, d) = plan.rows[row], plan.columns[col]
+    return {name: None if not_run_reason(pair) else (pair[0].rows[a:b], pair[1].rows[c:d])
+            for name, pair in features.items()}
+
+
+def case_features(adapter_spec: str, *, plan: TilePlan, features: str | Path, width: int,
+                  views: Sequence[str]) -> dict[str, tuple]:
+    """The features a case's tiles of ``adapter_spec`` read, from the case's features folder."""
+    from placebench.features import case_feature_files, describer_name, read_case_features
+
+    files = case_feature_files(features, describer=describer_name(adapter_spec), views=views, width=width)
+    return read_case_features(files, n_db=plan.n_db, n_query=plan.n_query)
+
+
+def match_case_features(adapter: Matcher, features: Mapping[str, tuple], *, plan: TilePlan, views: Sequence[str],
+                        skip: Sequence[str] = (), label: str | None = None,
+                        case: str | None = None) -> dict[str, Matches]:
+    """Matches of a tiled adapter for every view not in ``skip``, every tile computed here from the
+    case's features (a case of one tile, whose match job needs no tile jobs)."""
+    arrays = {(r, c): compare_tile(adapter, feature_blocks(features, plan=plan, row=r, col=c), plan=plan, row=r,
+                                   col=c, label=label, case=case)
+              for r, c in plan.tiles}
+    grid = TileGrid(plan, arrays)
+    return {name: match_tiles(adapter, grid, view=k) for k, name in enumerate(views) if name not in skip}
+
+
+def run_tile(adapter_spec: str, *, plan: str | Path, features: str | Path, width: int, row: int, col: int,
              views: Sequence[str], out: str | Path, case: str | None = None) -> None:
-    """Compute one tile of a case for every view and write it (the tile job)."""
-    from placebench.frametable import read_frame_table
+    """Compute one tile of a case for every view from the case's features and write it (the tile job).
+
+    ``features`` is the case's features folder (:mod:`placebench.features`), ``width`` the width
+    of its frames (it places the views' column windows).
+    """
     from placebench.registry import make_adapter
 
-    db_table, query_table = read_frame_table(db), read_frame_table(query)
-    tile_plan = read_case_plan(plan, db=db, n_db=len(db_table), query=query, n_query=len(query_table))
-    tile = compute_tile(make_adapter(adapter_spec), db_table.images, query_table.images, plan=tile_plan,
-                        row=row, col=col, views=views, label=adapter_spec, case=case)
+    with guard(adapter_spec, case=case):
+        adapter = make_adapter(adapter_spec)
+    tile_plan = read_tile_plan(plan)
+    found = case_features(adapter_spec, plan=tile_plan, features=features, width=width, views=views)
+    tile = compare_tile(adapter, feature_blocks(found, plan=tile_plan, row=row, col=col), plan=tile_plan, row=row,
+                        col=col, label=adapter_spec, case=case)
     write_tile(tile, out)
 
 
@@ -425,8 +469,8 @@ def run_tile(adapter_spec: str, *, db: str | Path, query: str | Path, plan: str 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m placebench.tiles plan DB QUERY --size N --out PLAN`` writes a case's tile plan;
-    ``python -m placebench.tiles tile ADAPTER DB QUERY PLAN --row R --col C --out TILE`` one tile
-    (every view)."""
+    ``python -m placebench.tiles tile ADAPTER PLAN --features DIR --width W --row R --col C --out TILE``
+    one tile (every view) from the case's features."""
     import argparse
 
     from placebench.views import VIEWS
@@ -438,11 +482,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     plan.add_argument("query")
     plan.add_argument("--size", type=int, required=True)
     plan.add_argument("--out", required=True)
-    tile = commands.add_parser("tile", help="compute one tile of a case for every view")
+    tile = commands.add_parser("tile", help="compute one tile of a case for every view from its features")
     tile.add_argument("adapter")
-    tile.add_argument("db")
-    tile.add_argument("query")
     tile.add_argument("plan")
+    tile.add_argument("--features", required=True, help="the case's features folder")
+    tile.add_argument("--width", type=int, required=True, help="the width of the case's frames")
     tile.add_argument("--row", type=int, required=True)
     tile.add_argument("--col", type=int, required=True)
     tile.add_argument("--out", required=True)
@@ -452,8 +496,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "plan":
             write_tile_plan(args.db, args.query, size=args.size, out=args.out)
         else:
-            run_tile(args.adapter, db=args.db, query=args.query, plan=args.plan, row=args.row, col=args.col,
-                     views=VIEWS, out=args.out, case=args.case)
+            run_tile(args.adapter, plan=args.plan, features=args.features, width=args.width, row=args.row,
+                     col=args.col, views=VIEWS, out=args.out, case=args.case)
     except (InputError, AdapterError) as exc:
         print(f"placebench tiles {args.command}: error: {exc}", file=sys.stderr)
         return 1

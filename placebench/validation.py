@@ -19,7 +19,7 @@ import numpy as np
 from placebench.adapters import Matches
 from placebench.errors import AdapterError
 
-__all__ = ["AdapterError", "ContractViolation", "check_distance_matrix", "check_matches", "check_reproducible",
+__all__ = ["AdapterError", "ContractViolation", "check_distance_matrix", "check_features", "check_matches", "check_reproducible",
            "guard", "read_only"]
 
 
@@ -57,6 +57,25 @@ def check_distance_matrix(distances: object, *, n_db: int, n_query: int) -> np.n
             f"distance_matrix returned {len(bad)} non-finite distances (NaN or infinite), first at database "
             f"{row}, query {col}: {distances[row, col]}")
     return distances
+
+
+def check_features(features: object, *, n_images: int) -> np.ndarray:
+    """``features`` as returned by ``describe`` for ``n_images`` images, checked; returned unchanged.
+
+    It must be a numeric ndarray (integer or floating point) with one row per image, finite.
+    Raises :class:`ContractViolation` saying what is wrong.
+    """
+    if not isinstance(features, np.ndarray):
+        raise ContractViolation(f"describe returned {type(features).__name__}, not a numpy array")
+    if features.ndim < 1 or len(features) != n_images:
+        raise ContractViolation(f"describe returned shape {features.shape} for {n_images} images: "
+                                f"it must have one row per image, shape ({n_images}, ...)")
+    if not (np.issubdtype(features.dtype, np.integer) or np.issubdtype(features.dtype, np.floating)):
+        raise ContractViolation(f"describe returned {features.dtype} values, expected an integer or floating dtype")
+    if np.issubdtype(features.dtype, np.floating) and not np.isfinite(features).all():
+        first = int(np.argwhere(~np.isfinite(features.reshape(n_images, -1)))[0][0])
+        raise ContractViolation(f"describe returned non-finite features (NaN or infinite), first for image {first}")
+    return features
 
 
 #: Database and query images of the spot check of :func:`check_reproducible`.

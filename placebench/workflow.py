@@ -71,7 +71,7 @@ def make_report(bench: Benchmark, *, metrics: str, curves: str, queries: str, fr
     provenance = {
         "benchmark": bench.name,
         "definition": str(bench.source),
-        "adapters": {output_name(spec): make_adapter(spec).describe() for spec in bench.adapters},
+        "adapters": {output_name(spec): make_adapter(spec).parameters() for spec in bench.adapters},
         "frames": bench.frames,
         "ground_truth": bench.ground_truth,
         "protocols": bench.protocols,

@@ -19,7 +19,7 @@ def test_registered_adapter_honours_contract(name, tmp_path, monkeypatch):
         hog = make_adapter("hog")
         for db, query, _ in contract_image_sets():
             for images in (db, query):
-                write_descriptors(hog.descriptors(images), tmp_path, images)
+                write_descriptors(hog.describe(images), tmp_path, images)
         monkeypatch.setenv("PLACEBENCH_DESCRIPTORS", str(tmp_path))
     if name == "precomputed-matches":  # matches made elsewhere: here, HOG's, written as placebench match does
         from placebench.cli import matches_csv

@@ -40,7 +40,7 @@ def test_exported_hog_descriptors_give_hogs_matches(route, tmp_path, view):
     db, query = apply_view(*route, view)
     hog = make_adapter("hog")
     for images in (db, query):
-        write_descriptors(hog.descriptors(images), tmp_path, images)
+        write_descriptors(hog.describe(images), tmp_path, images)
     assert_same_matches(hog.match(db, query), precomputed(tmp_path).match(db, query))
 
 
@@ -48,7 +48,7 @@ def test_exported_descriptors_under_the_sequence_search(route, tmp_path, monkeyp
     db, query = route
     hog = make_adapter("hog")
     for images in (db, query):
-        write_descriptors(hog.descriptors(images), tmp_path, images)
+        write_descriptors(hog.describe(images), tmp_path, images)
     monkeypatch.setenv("PLACEBENCH_DESCRIPTORS", str(tmp_path))
     expected = make_adapter("seq(hog)").match(db, query)
     assert (expected.matched_db_index >= 0).any()

@@ -48,7 +48,7 @@ def test_exported_views_round_trip_through_the_workflow(corridor, tmp_path):
     for row in manifest.itertuples():
         images = read_set(views / row.protocol / row.pair / row.view / row.side)
         assert image_set_digest(images) == row.digest
-        np.save(views / row.descriptors, hog.descriptors(images))
+        np.save(views / row.descriptors, hog.describe(images))
     for row in pd.read_csv(views / "matches.csv").itertuples():
         folder = views / row.protocol / row.pair / row.view
         found_matches = sad.match(read_set(folder / "db"), read_set(folder / "query"))

@@ -135,10 +135,11 @@ def test_seq_wraps_any_distance_adapter():
     assert adapter.params == SequenceParams()
     db, query = traversal(60, 6)
     matches = adapter.match(db, query)
-    expected = sequence_search(enhance_contrast(SAD().distance_matrix(db, query)))
+    sad = SAD()
+    expected = sequence_search(enhance_contrast(sad.compare(sad.describe(db), sad.describe(query), n_db=len(db))))
     np.testing.assert_array_equal(matches.matched_db_index, expected.matched_db_index)
     assert np.array_equal(matches.score, expected.score, equal_nan=True)
-    assert adapter.describe()["inner"] == "sad"
+    assert adapter.parameters()["inner"] == "sad"
 
 
 class NegatedCorrelation(DistanceAdapter):

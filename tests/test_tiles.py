@@ -18,7 +18,7 @@ from placebench.errors import InputError
 from placebench.registry import make_adapter
 from placebench.testing import synthetic_route
 from placebench.tiles import (
-    FAIL_ENV, TileGrid, blocks, compute_tile, match_case, plan_tiles, read_case_plan, tile_files, tiling_of,
+    FAIL_ENV, TileGrid, blocks, compute_tile, is_tiled, match_case, plan_tiles, read_case_plan, tile_files,
     write_tile, write_tile_plan,
 )
 from placebench.views import VIEWS, apply_view
@@ -96,24 +96,35 @@ class OnlyMatch(Matcher):
         return Matches(np.zeros(len(query), np.int64), np.zeros(len(query)))
 
 
-class RatioDistance(DistanceAdapter):
-    """A distance adapter whose own match() is not the nearest match: it must not be tiled."""
+def test_a_descriptor_adapter_cannot_define_its_own_match():
+    with pytest.raises(TypeError, match="derive from Matcher to match otherwise"):
+        class RatioDistance(DistanceAdapter):  # noqa: F841 - refused at its definition
+            name, label, variants, Params = "ratio", "Ratio", {"ratio": {}}, NoParams
 
-    name, label, variants, Params = "ratio", "Ratio", {"ratio": {}}, NoParams
+            def distance_matrix(self, db, query):
+                return np.ones((len(db), len(query)), np.float32)
 
-    def distance_matrix(self, db, query):
-        return np.ones((len(db), len(query)), np.float32)
-
-    def match(self, db, query):
-        return Matches(np.zeros(len(query), np.int64), np.ones(len(query)))
+            def match(self, db, query):
+                return Matches(np.zeros(len(query), np.int64), np.ones(len(query)))
 
 
-def test_matchers_without_tiles_are_not_tiled_and_the_others_are():
-    assert tiling_of(OnlyMatch()) is None
-    assert tiling_of(RatioDistance()) is None
-    kinds = {spec: type(tiling_of(make_adapter(spec))).__name__ for spec in ("sad", "hog", "seqslam", "seq(hog)")}
-    assert kinds == {"sad": "NearestTiling", "hog": "NearestTiling", "seqslam": "SequenceTiling",
-                     "seq(hog)": "SequenceTiling"}
+def test_matchers_without_stages_are_not_tiled_and_the_others_are_by_their_declared_search():
+    assert not is_tiled(OnlyMatch())
+    searches = {spec: type(make_adapter(spec).search).__name__ for spec in ("sad", "hog", "seqslam", "seq(hog)")}
+    assert all(is_tiled(make_adapter(spec)) for spec in searches)
+    assert searches == {"sad": "NearestSearch", "hog": "NearestSearch", "seqslam": "SequenceSearch",
+                        "seq(hog)": "SequenceSearch"}
+    assert make_adapter("seqslam-ds20").search.params.ds == 20
+
+
+def test_the_tiler_never_imports_or_names_a_builtin_adapter():
+    library = Path(REPO) / "placebench"
+    for path in library.rglob("*.py"):
+        text = path.read_text()
+        assert not re.search(r"^\s*(import algorithms|from algorithms)", text, re.M), path
+    tiles = (library / "tiles.py").read_text()
+    assert not re.search(r"isinstance\([^)]*(SeqSLAM|SequenceMatcher|SAD|HOG)\b", tiles)
+    assert not re.search(r"type\(adapter\)\.match|\.preprocess\b|\.inner\b", tiles)
 
 
 # -- tiles give exactly the whole computation ---------------------------------------------------------
@@ -155,7 +166,8 @@ def test_a_tile_is_the_block_of_the_whole_distance_matrix_for_every_view():
     tile = compute_tile(adapter, DB, QUERY, plan=plan, row=1, col=2, views=VIEWS)
     assert tile.shape == (len(VIEWS), 8, 3) and tile.dtype == np.float32
     for k, view in enumerate(VIEWS):
-        whole = adapter.distance_matrix(*apply_view(DB, QUERY, view))
+        db_view, query_view = apply_view(DB, QUERY, view)
+        whole = adapter.compare(adapter.describe(db_view), adapter.describe(query_view), n_db=len(DB))
         assert np.array_equal(tile[k], whole[8:16, 16:19])
 
 

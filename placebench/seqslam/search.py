@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import warnings
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +50,14 @@ class SequenceParams:
     velocity_corrected_match: bool = False
     """Improvement, off in the original: report the database frame the best trajectory visits at the
     query (s + floor(ds/2 * v)) instead of s + ds/2, which is off by about one frame when v != 1."""
+
+    def check(self) -> None:
+        """Raise ``ValueError`` naming the first invalid parameter (:func:`check_sequence_params`)."""
+        check_sequence_params(self)
+
+    def sequence(self) -> SequenceParams:
+        """The contrast-enhancement and search parameters alone (of a subclass's parameters)."""
+        return SequenceParams(**{f.name: getattr(self, f.name) for f in dataclasses.fields(SequenceParams)})
 
 
 def _check_ds(ds: int) -> int:

@@ -1,7 +1,7 @@
 # Adapter runs: every adapter on every case, on the full images and on every crop of the
-# viewpoint test (one job writes all views). SeqSLAM, seq(...) and distance adapters are
-# computed by tiles (tiles.smk) that this job reads; a matcher that only implements match()
-# runs here on the whole case.
+# viewpoint test (one job writes all views). An adapter that declares its stages (describe,
+# compare, search) is computed by tiles (tiles.smk) that this job reads and searches; a matcher
+# that only implements match() runs here on the whole case.
 
 
 include: "tiles.smk"
@@ -15,6 +15,7 @@ rule adapter:
     params:
         spec=adapter_spec,
         case=case_name,
+        features=adapter_features_dir,
     threads: 2
     resources:
         mem_mb=4000,
@@ -25,4 +26,4 @@ rule adapter:
         "logs/benchmarks/matches/{benchmark}/{protocol}/{pair}/{adapter}.tsv"
     run:
         run_adapter(params.spec, db=input.db, query=input.query, views=dict(zip(VIEWS, output)),
-                    plan=input.get("plan"), tiles=input.get("tiles"), case=params.case)
+                    plan=input.get("plan"), tiles=input.get("tiles"), features=params.features, case=params.case)

@@ -1,15 +1,19 @@
 # Tiles: the quadratic work of an adapter on a case, a block of database frames against a block
-# of query frames per job (placebench.tiles). The tile plan of a case is a checkpoint: how many
-# tiles there are is known only once the case's frame tables exist.
+# of query frames per job (placebench.tiles), compared from the features the describe jobs wrote
+# once per case side, column window and describer (placebench.features; seq(hog) reads hog's).
+# The tile plan of a case is a checkpoint: how many tiles there are is known only once the
+# case's frame tables exist.
 import shlex
 import sys
 from functools import cache
 
-from placebench.registry import make_adapter
+from placebench.features import case_feature_files, describer_name, describer_spec, provenance_file
+from placebench.registry import make_adapter, output_name
 from placebench.tiles import is_tiled, read_tile_plan, tile_files
 
 # Tile jobs are shell commands of this Python: they start faster than run: jobs.
 TILES_CLI = f"{shlex.quote(sys.executable)} -m placebench.tiles"
+PLACEBENCH_CLI = f"{shlex.quote(sys.executable)} -m placebench.cli"
 
 TILE_SIZE = config.get("tiles", {}).get("size", 4096)
 
@@ -17,6 +21,9 @@ TILE_SIZE = config.get("tiles", {}).get("size", 4096)
 wildcard_constraints:
     row=r"\d+",
     col=r"\d+",
+    side="db|query",
+    window=r"full|x\d+-\d+",
+    describer=_alternatives(describer_name(a) for b in BENCHMARKS.values() for a in b.adapters),
 
 
 def case_dir(wildcards):
@@ -35,9 +42,31 @@ def tile_plan_of(wildcards):
     ).output[0]
 
 
+def features_dir(wildcards):
+    return f"results/features/{wildcards.benchmark}/{wildcards.protocol}/{wildcards.pair}"
+
+
+def frame_width(wildcards):
+    return BENCHMARKS[wildcards.benchmark].frames["width"]
+
+
+def case_features(wildcards):
+    """Every features file (and its provenance) the adapter's tiles of a case read, once each."""
+    files = case_feature_files(features_dir(wildcards), describer=describer_name(adapter_spec(wildcards)),
+                               views=VIEWS, width=frame_width(wildcards))
+    paths = sorted({path for pair in files.values() for path in pair})
+    return paths + [str(provenance_file(path)) for path in paths]
+
+
+def describer_of(wildcards):
+    bench = BENCHMARKS[wildcards.benchmark]
+    specs = {describer_name(spec): describer_spec(spec) for spec in bench.adapters}
+    return specs[wildcards.describer]
+
+
 def adapter_inputs(wildcards):
     """The case; for a tiled adapter also its tile plan and, when the case has more than one tile,
-    every tile (a case of one tile is computed by the match job itself)."""
+    every tile, else the case's features (a case of one tile is computed by the match job itself)."""
     inputs = {"db": f"{case_dir(wildcards)}/db.parquet", "query": f"{case_dir(wildcards)}/query.parquet"}
     if not adapter_is_tiled(adapter_spec(wildcards)):
         return inputs
@@ -46,7 +75,37 @@ def adapter_inputs(wildcards):
     if len(plan.tiles) > 1:
         tiles_dir = f"results/tiles/{wildcards.benchmark}/{wildcards.protocol}/{wildcards.pair}/{wildcards.adapter}"
         inputs["tiles"] = list(tile_files(tiles_dir, plan).values())
+    else:
+        inputs["features"] = case_features(wildcards)
     return inputs
+
+
+def adapter_features_dir(wildcards):
+    """The case's features folder where the match job computes its one tile from features, else None."""
+    if not adapter_is_tiled(adapter_spec(wildcards)):
+        return None
+    return features_dir(wildcards)
+
+
+rule describe:
+    input:
+        frames="results/cases/{benchmark}/{protocol}/{pair}/{side}.parquet",
+    output:
+        features="results/features/{benchmark}/{protocol}/{pair}/{side}/{describer}/{window}.npy",
+        provenance="results/features/{benchmark}/{protocol}/{pair}/{side}/{describer}/{window}.json",
+    params:
+        spec=describer_of,
+    threads: 2
+    resources:
+        mem_mb=2000,
+        runtime=30,
+    log:
+        "logs/features/{benchmark}/{protocol}/{pair}/{side}/{describer}/{window}.log",
+    benchmark:
+        "logs/benchmarks/features/{benchmark}/{protocol}/{pair}/{side}/{describer}/{window}.tsv"
+    shell:
+        "{PLACEBENCH_CLI} describe {params.spec:q} {input.frames:q} --window {wildcards.window}"
+        " --out {output.features:q} > {log:q} 2>&1"
 
 
 checkpoint tile_plan:
@@ -69,13 +128,14 @@ checkpoint tile_plan:
 
 rule tile:
     input:
-        db="results/cases/{benchmark}/{protocol}/{pair}/db.parquet",
-        query="results/cases/{benchmark}/{protocol}/{pair}/query.parquet",
         plan="results/tiles/{benchmark}/{protocol}/{pair}/plan.json",
+        features=case_features,
     output:
         temp("results/tiles/{benchmark}/{protocol}/{pair}/{adapter}/r{row}-c{col}.npy"),
     params:
         spec=adapter_spec,
+        features=features_dir,
+        width=frame_width,
     threads: 2
     resources:
         mem_mb=2000,
@@ -85,6 +145,6 @@ rule tile:
     benchmark:
         "logs/benchmarks/tiles/{benchmark}/{protocol}/{pair}/{adapter}/r{row}-c{col}.tsv"
     shell:
-        "{TILES_CLI} tile {params.spec:q} {input.db:q} {input.query:q} {input.plan:q} --row {wildcards.row}"
-        " --col {wildcards.col} --out {output:q} --case {wildcards.benchmark}/{wildcards.protocol}/{wildcards.pair}"
-        " > {log:q} 2>&1"
+        "{TILES_CLI} tile {params.spec:q} {input.plan:q} --features {params.features:q} --width {params.width}"
+        " --row {wildcards.row} --col {wildcards.col} --out {output:q}"
+        " --case {wildcards.benchmark}/{wildcards.protocol}/{wildcards.pair} > {log:q} 2>&1"
