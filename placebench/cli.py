@@ -6,8 +6,8 @@ Subcommands:
   database with any registered algorithm and write ``query_index,matched_db_index,score``.
 - ``placebench evaluate DB_DIR QUERY_DIR --ground-truth FILE --adapters sad,hog -o report/``: the
   workflow's full report of one pair of folders (:mod:`placebench.quick`).
-- ``placebench describe ADAPTER FRAMES --window xL-R -o features.npy``: an adapter's features of
-  a frame table (the workflow's describe job, :mod:`placebench.features`).
+- ``placebench describe ADAPTER FRAMES --window xL-R -o features.npy ...``: an adapter's features
+  of a frame table through column windows (the workflow's describe job, :mod:`placebench.features`).
 - ``placebench export-views BENCHMARK --data DIR -o views/``: every case's and view's images
   (:mod:`placebench.exportviews`).
 - ``placebench export BENCHMARK.yaml -o BUNDLE`` and ``placebench publish BUNDLE... -o site/``:
@@ -161,24 +161,29 @@ def add_describe_parser(commands) -> None:
         "describe",
         help="write an adapter's features of a frame table through a column window (the workflow's describe job)",
         description=(
-            "Describe every frame of FRAMES (a frame table) seen through a column window with the describe stage "
-            "of ADAPTER, and write the features to FEATURES.npy (row i for frame i) with their provenance in "
-            "FEATURES.json, both atomically. A window the adapter cannot match is written with no rows and the "
-            "reason in its provenance."
+            "Describe every frame of FRAMES (a frame table) seen through each column window with the describe "
+            "stage of ADAPTER, and write the features to FEATURES.npy (row i for frame i) with their provenance "
+            "in FEATURES.json, both atomically. A window the adapter cannot match is written with no rows and "
+            "the reason in its provenance."
         ),
     )
     describe.add_argument("adapter", metavar="ADAPTER", help="a variant that declares a describe stage, e.g. hog")
     describe.add_argument("frames", metavar="FRAMES", type=Path, help="frame table (Parquet) of one case side")
-    describe.add_argument("--window", default="full", metavar="WINDOW",
-                          help="columns to keep: full (default) or xL-R for columns L..R-1 (0-based)")
-    describe.add_argument("-o", "--out", required=True, type=Path, metavar="FEATURES.npy", help="features file")
+    describe.add_argument("--window", action="append", required=True, metavar="WINDOW",
+                          help="columns to keep: full or xL-R for columns L..R-1 (0-based); repeatable, one "
+                               "--out per --window, in the same order")
+    describe.add_argument("-o", "--out", action="append", required=True, type=Path, metavar="FEATURES.npy",
+                          help="features file of the window in the same position")
 
 
 def run_describe(args: argparse.Namespace) -> int:
     from placebench.features import describe_frames
 
-    describe_frames(args.adapter, args.frames, window=args.window, out=args.out)
-    print(f"{PROG} describe: features of {args.frames} ({args.window}) written to {args.out}")
+    if len(args.window) != len(args.out) or len(set(args.window)) != len(args.window):
+        raise CommandError(f"give one --out per --window, each window once (got {len(args.window)} windows, "
+                           f"{len(args.out)} outputs)")
+    describe_frames(args.adapter, args.frames, outputs=dict(zip(args.window, args.out)))
+    print(f"{PROG} describe: features of {args.frames} ({', '.join(args.window)}) written")
     return 0
 
 

@@ -3,8 +3,9 @@ column window, computed once and read by every tile, view and adapter that needs
 
 A case side (``db`` or ``query``) seen through a view's column window (:mod:`placebench.views`:
 ``full``, or ``xL-R`` for columns ``L .. R-1``) is described once per describer: the variant whose
-describe stage it is (``hog`` for both ``hog`` and ``seq(hog)``, :func:`describer_spec`). The
-features are ``<case features dir>/<side>/<describer>/<window>.npy`` (row i for frame i) with
+describe stage it is (``hog`` for both ``hog`` and ``seq(hog)``, :func:`describer_spec`). One
+describe job reads a side's frames once and writes every window its views see
+(:func:`side_windows`): ``<case features dir>/<side>/<describer>/<window>.npy`` (row i for frame i) with
 their provenance beside them in ``<window>.json``: the describer and its parameters, the frames
 (file and SHA-256 of their pixels), the window, and the features' shape and dtype. A window the
 adapter cannot match (too small) is not described: its ``.npy`` holds no rows and its provenance
@@ -16,7 +17,7 @@ from __future__ import annotations
 import hashlib
 import json
 import re
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -95,13 +96,19 @@ def _pixels_digest(images: np.ndarray) -> str:
     return digest.hexdigest()
 
 
-def describe_frames(describer: str, frames: str | Path, *, window: str, out: str | Path) -> None:
-    """Describe the frames of a frame table through a column window and write the features and
-    their provenance (the describe job). An adapter that must be fitted is refused: benchmark
-    definitions do not give training data."""
+def side_windows(side: str, *, views: Sequence[str], width: int) -> list[str]:
+    """The distinct windows the views see of one side (``db`` or ``query``), in view order."""
+    found = [view_windows(name, width=width)[SIDES.index(side)] for name in views]
+    return list(dict.fromkeys(found))
+
+
+def describe_frames(describer: str, frames: str | Path, *, outputs: Mapping[str, str | Path]) -> None:
+    """Describe the frames of a frame table through each column window of ``outputs`` (window ->
+    features file) and write the features and their provenance (the describe job). An adapter
+    that must be fitted is refused: benchmark definitions do not give training data."""
     from placebench.frametable import read_frame_table
     from placebench.registry import make_adapter
-    from placebench.tiles import describe_images, is_tiled
+    from placebench.tiles import is_tiled
     from placebench.validation import AdapterError, guard, read_only
 
     with guard(describer):
@@ -111,16 +118,27 @@ def describe_frames(describer: str, frames: str | Path, *, window: str, out: str
     if adapter.fits:
         raise AdapterError(f"adapter {describer!r} must be fitted on training images before it describes, and the "
                            "benchmark definition names no training data")
-    try:
-        columns = window_columns(window)
-    except ValueError as exc:
-        raise InputError(out, str(exc)) from None
+    windows = {}
+    for window, out in outputs.items():
+        try:
+            windows[window] = window_columns(window)
+        except ValueError as exc:
+            raise InputError(out, str(exc)) from None
     table = read_frame_table(frames)
-    images = read_only(table.images)
-    if columns is not None:
-        if columns[1] > images.shape[2]:
-            raise InputError(frames, f"window {window} exceeds the image width {images.shape[2]}")
-        images = images[:, :, columns[0]:columns[1]]
+    for window, columns in windows.items():
+        images = read_only(table.images)
+        if columns is not None:
+            if columns[1] > images.shape[2]:
+                raise InputError(frames, f"window {window} exceeds the image width {images.shape[2]}")
+            images = images[:, :, columns[0]:columns[1]]
+        _write_features(adapter, describer, images, frames=frames, window=window, out=outputs[window])
+
+
+def _write_features(adapter, describer: str, images: np.ndarray, *, frames: str | Path, window: str,
+                    out: str | Path) -> None:
+    from placebench.tiles import describe_images
+    from placebench.validation import guard
+
     provenance = {"describer": describer, "parameters": adapter.parameters(), "frames": str(frames),
                   "frames_sha256": _pixels_digest(images), "window": window, "n_frames": len(images)}
     reason = adapter.cannot_match(images.shape[2], images.shape[1])
@@ -131,6 +149,7 @@ def describe_frames(describer: str, frames: str | Path, *, window: str, out: str
         with guard(describer, view=f"window {window}"):
             features = describe_images(adapter, images)
     provenance.update({"shape": list(features.shape), "dtype": str(features.dtype)})
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(out) as tmp, open(tmp, "wb") as handle:
         np.save(handle, np.ascontiguousarray(features), allow_pickle=False)
     write_json(provenance, provenance_file(out))

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from placebench.adapters import DistanceAdapter, Matches, Matcher
+from placebench.adapters import DescriptorAdapter, DistanceAdapter, Matches, Matcher
 from placebench.registry import adapter_classes, make_adapter, output_name
 from placebench.testing import check_adapter, check_class
 
@@ -151,3 +151,129 @@ def test_kit_rejects_unfrozen_params():
 
     with pytest.raises(AssertionError, match="frozen"):
         check_class(LooseAdapter)
+
+
+# -- the stages of a descriptor adapter, each checked on its own ---------------------------------------
+
+
+class _Pixels(DescriptorAdapter):
+    """Raw pixels compared by L1: a correct descriptor adapter to break one stage at a time."""
+
+    name = "pixels"
+    label = "pixels"
+    Params = _P
+    variants = {"pixels": {}}
+
+    def describe(self, images):
+        return images.reshape(len(images), -1).astype(np.float32)
+
+    def compare(self, db_features, query_features, *, n_db):
+        return np.abs(db_features[:, None, :] - query_features[None, :, :]).sum(axis=2).astype(np.float32)
+
+
+class _SetNormalised(_Pixels):
+    """Features centred on the mean of the images described together: not per image."""
+
+    name = "setnorm"
+    variants = {"setnorm": {}}
+
+    def describe(self, images):
+        features = super().describe(images)
+        return features - features.mean(axis=0)
+
+
+class _WholeMatrixDivisor(_Pixels):
+    """Divides by the rows it was given instead of the case's n_db: blocks differ from the whole."""
+
+    name = "blockdivisor"
+    variants = {"blockdivisor": {}}
+
+    def compare(self, db_features, query_features, *, n_db):
+        return super().compare(db_features, query_features, n_db=n_db) / np.float32(len(db_features))
+
+
+class _RowsMissing(_Pixels):
+    name = "rowsmissing"
+    variants = {"rowsmissing": {}}
+
+    def describe(self, images):
+        return super().describe(images)[1:]
+
+
+class _ObjectFeatures(_Pixels):
+    name = "objectfeatures"
+    variants = {"objectfeatures": {}}
+
+    def describe(self, images):
+        return np.array([str(i) for i in range(len(images))], dtype=object)
+
+
+class _UnknownSearch(_Pixels):
+    name = "unknownsearch"
+    variants = {"unknownsearch": {}}
+    search = "nearest"
+
+
+class _FitsWithoutFit(_Pixels):
+    name = "fitswithoutfit"
+    variants = {"fitswithoutfit": {}}
+    fits = True
+
+
+@pytest.mark.parametrize(
+    "cls, message",
+    [
+        (_SetNormalised, "describe is not per image"),
+        (_WholeMatrixDivisor, "is not that block of the whole matrix"),
+        (_RowsMissing, r"shape \(39, 2048\) for 40 images"),
+        (_ObjectFeatures, "object values, expected an integer or floating dtype"),
+        (_UnknownSearch, "must be NearestSearch"),
+        (_FitsWithoutFit, "does not implement fit"),
+    ],
+)
+def test_kit_checks_every_declared_stage(cls, message):
+    with pytest.raises(AssertionError, match=message):
+        check_adapter(cls)
+
+
+class _Projected(_Pixels):
+    """Fitted: the mean training image is subtracted, so describing needs fit() first."""
+
+    name = "projected"
+    variants = {"projected": {}}
+    fits = True
+
+    def fit(self, training_images):
+        _Projected.trained_on = training_images.copy()
+        self.mean = training_images.reshape(len(training_images), -1).astype(np.float32).mean(axis=0)
+
+    def describe(self, images):
+        return super().describe(images) - self.mean
+
+
+def test_kit_fits_an_adapter_that_declares_fit_on_training_images_of_their_own():
+    from placebench.testing import contract_image_sets
+
+    check_adapter(_Projected)
+    trained = _Projected.trained_on
+    for db, query, _ in contract_image_sets():
+        assert not any(np.array_equal(trained[:1], image[None]) for image in (*db, *query))
+
+
+def test_a_fitted_adapter_is_refused_by_the_workflow_until_definitions_name_training_data(tmp_path):
+    from placebench.features import describe_frames
+    from placebench.frametable import FrameTable, write_frame_table
+    from placebench.registry import registry
+    from placebench.testing import synthetic_route
+    from placebench.validation import AdapterError
+
+    images = synthetic_route(5)
+    write_frame_table(FrameTable(images, np.arange(5), np.arange(5.0), np.array(["x"] * 5, dtype=object)),
+                      tmp_path / "db.parquet")
+    registry().variants["projected"] = (_Projected, {})
+    try:
+        with pytest.raises(AdapterError, match="must be fitted on training images"):
+            describe_frames("projected", tmp_path / "db.parquet", outputs={"full": tmp_path / "f.npy"})
+    finally:
+        del registry().variants["projected"]
+    assert not (tmp_path / "f.npy").exists()

@@ -61,7 +61,7 @@ def test_seq_reads_its_inner_adapters_features():
 def test_describe_writes_the_adapters_features_of_the_window_with_provenance(tmp_path):
     frames = write_table(tmp_path / "db.parquet", IMAGES)
     out = tmp_path / "f" / "x8-56.npy"
-    describe_frames("hog", frames, window="x8-56", out=out)
+    describe_frames("hog", frames, outputs={"x8-56": out})
     hog = make_adapter("hog")
     expected = hog.describe(IMAGES[:, :, 8:56])
     found = read_features(out, n_frames=len(IMAGES))
@@ -79,7 +79,7 @@ def test_a_window_the_adapter_cannot_match_is_written_as_not_run(tmp_path, monke
 
     monkeypatch.setattr(HOG, "min_size", (16, 16))
     frames = write_table(tmp_path / "db.parquet", IMAGES)
-    describe_frames("hog", frames, window="x0-10", out=tmp_path / "narrow.npy")
+    describe_frames("hog", frames, outputs={"x0-10": tmp_path / "narrow.npy"})
     found = read_features(tmp_path / "narrow.npy", n_frames=len(IMAGES))
     assert found.rows is None and found.not_run == "HOG needs images of at least 16x16 pixels, got 10x32"
 
@@ -87,15 +87,15 @@ def test_a_window_the_adapter_cannot_match_is_written_as_not_run(tmp_path, monke
 def test_describe_refuses_what_it_cannot_describe(tmp_path):
     frames = write_table(tmp_path / "db.parquet", IMAGES)
     with pytest.raises(AdapterError, match="declares no describe stage"):
-        describe_frames("precomputed-matches", frames, window="full", out=tmp_path / "a.npy")
+        describe_frames("precomputed-matches", frames, outputs={"full": tmp_path / "a.npy"})
     with pytest.raises(InputError, match="exceeds the image width 64"):
-        describe_frames("sad", frames, window="x40-70", out=tmp_path / "b.npy")
+        describe_frames("sad", frames, outputs={"x40-70": tmp_path / "b.npy"})
     assert not list(tmp_path.glob("*.npy"))
 
 
 def test_a_features_file_that_does_not_fit_the_case_is_an_input_error_naming_it(tmp_path):
     frames = write_table(tmp_path / "db.parquet", IMAGES)
-    describe_frames("sad", frames, window="full", out=tmp_path / "sad.npy")
+    describe_frames("sad", frames, outputs={"full": tmp_path / "sad.npy"})
     with pytest.raises(InputError, match=re.escape(str(tmp_path / "sad.npy")) + ": describes 9 frames, the case has 8"):
         read_features(tmp_path / "sad.npy", n_frames=8)
     (tmp_path / "sad.npy").write_bytes(b"garbage")
@@ -164,3 +164,20 @@ def test_a_run_describes_each_case_side_and_window_once_for_the_adapter_and_its_
     assert {p.name for p in features.glob("*/*/*/*") if p.is_dir()} == {"blockmeans"}
     matches = root / "results" / "matches" / "mini" / "seasons" / "summer-winter"
     assert len(list((matches / "blockmeans").glob("*.parquet"))) == len(list((matches / "seq-blockmeans").glob("*.parquet"))) == 7
+
+
+def test_the_describe_command_writes_every_window_of_a_side_from_one_read(tmp_path):
+    import subprocess
+    import sys
+
+    frames = write_table(tmp_path / "query.parquet", IMAGES)
+    out = tmp_path / "f" / "query" / "sad"
+    command = [sys.executable, "-m", "placebench.cli", "describe", "sad", str(frames), "--window", "full",
+               "--out", str(out / "full.npy"), "--window", "x26-64", "--out", str(out / "x26-64.npy")]
+    done = subprocess.run(command, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    sad = make_adapter("sad")
+    np.testing.assert_array_equal(np.load(out / "full.npy"), sad.describe(IMAGES))
+    np.testing.assert_array_equal(np.load(out / "x26-64.npy"), sad.describe(np.ascontiguousarray(IMAGES[:, :, 26:])))
+    unpaired = subprocess.run(command[:-2], capture_output=True, text=True)
+    assert unpaired.returncode == 2 and "one --out per --window" in unpaired.stderr

@@ -119,3 +119,13 @@ def test_nordland_crop48_shift_matches(shared_dir, golden, shift):
     compare_to_golden(
         SeqSLAM().match(db, query), golden / "nordland-1788-crop48" / f"shift{shift}.csv", db, query, f"crop48 shift {shift}"
     )
+
+
+def test_nordland_1788_matches_from_tiles_of_the_stages(nordland, golden):
+    """The stages as the workflow runs them: features described once, compared by tiles of 500
+    frames (the contrast and search halos cross tile borders), searched a column strip at a time."""
+    from placebench.tiles import match_case, plan_tiles
+
+    db, query = nordland
+    tiled = match_case(SeqSLAM(), db, query, plan=plan_tiles(len(db), len(query), size=500), views=["full"])
+    compare_to_golden(tiled["full"], golden / "nordland-1788" / "matches.csv", db, query, "nordland-1788 tiled")

@@ -7,7 +7,7 @@ import shlex
 import sys
 from functools import cache
 
-from placebench.features import case_feature_files, describer_name, describer_spec, provenance_file
+from placebench.features import describer_name, describer_spec, feature_file, side_windows
 from placebench.registry import make_adapter, output_name
 from placebench.tiles import is_tiled, read_tile_plan, tile_files
 
@@ -22,7 +22,6 @@ wildcard_constraints:
     row=r"\d+",
     col=r"\d+",
     side="db|query",
-    window=r"full|x\d+-\d+",
     describer=_alternatives(describer_name(a) for b in BENCHMARKS.values() for a in b.adapters),
 
 
@@ -51,11 +50,21 @@ def frame_width(wildcards):
 
 
 def case_features(wildcards):
-    """Every features file (and its provenance) the adapter's tiles of a case read, once each."""
-    files = case_feature_files(features_dir(wildcards), describer=describer_name(adapter_spec(wildcards)),
-                               views=VIEWS, width=frame_width(wildcards))
-    paths = sorted({path for pair in files.values() for path in pair})
-    return paths + [str(provenance_file(path)) for path in paths]
+    """The features folders (database side, query side) the adapter's tiles of a case read."""
+    describer = describer_name(adapter_spec(wildcards))
+    return [f"{features_dir(wildcards)}/{side}/{describer}" for side in ("db", "query")]
+
+
+def describe_outputs(wildcards):
+    """window -> features file of every window the views see of the side."""
+    bench = BENCHMARKS[wildcards.benchmark]
+    return {window: feature_file(features_dir(wildcards), side=wildcards.side, describer=wildcards.describer,
+                                 window=window)
+            for window in side_windows(wildcards.side, views=VIEWS, width=bench.frames["width"])}
+
+
+def describe_arguments(wildcards):
+    return " ".join(f"--window {window} --out {shlex.quote(out)}" for window, out in describe_outputs(wildcards).items())
 
 
 def describer_of(wildcards):
@@ -91,21 +100,20 @@ rule describe:
     input:
         frames="results/cases/{benchmark}/{protocol}/{pair}/{side}.parquet",
     output:
-        features="results/features/{benchmark}/{protocol}/{pair}/{side}/{describer}/{window}.npy",
-        provenance="results/features/{benchmark}/{protocol}/{pair}/{side}/{describer}/{window}.json",
+        directory("results/features/{benchmark}/{protocol}/{pair}/{side}/{describer}"),
     params:
         spec=describer_of,
+        windows=describe_arguments,
     threads: 2
     resources:
         mem_mb=2000,
         runtime=30,
     log:
-        "logs/features/{benchmark}/{protocol}/{pair}/{side}/{describer}/{window}.log",
+        "logs/features/{benchmark}/{protocol}/{pair}/{side}/{describer}.log",
     benchmark:
-        "logs/benchmarks/features/{benchmark}/{protocol}/{pair}/{side}/{describer}/{window}.tsv"
+        "logs/benchmarks/features/{benchmark}/{protocol}/{pair}/{side}/{describer}.tsv"
     shell:
-        "{PLACEBENCH_CLI} describe {params.spec:q} {input.frames:q} --window {wildcards.window}"
-        " --out {output.features:q} > {log:q} 2>&1"
+        "{PLACEBENCH_CLI} describe {params.spec:q} {input.frames:q} {params.windows} > {log:q} 2>&1"
 
 
 checkpoint tile_plan:
