@@ -5,15 +5,20 @@ Snakemake writes a benchmark file for every adapter job and every tile job of th
 resident memory and CPU seconds of the job. The cost record of a benchmark sums, per adapter, the
 jobs of the ranked protocol's pairs:
 
-- ``seconds_per_query``: wall seconds of the adapter's match jobs and their tiles, divided by the
-  queries they answered (query frames x views, since every job runs every view);
+- ``encode_seconds_per_frame``: wall seconds of the adapter's describe jobs (one per case side,
+  placebench.features), divided by the frames they described (frames x the column windows each
+  job writes); shared by every adapter with the same describe stage (``hog`` and ``seq(hog)``);
+- ``seconds_per_query``: wall seconds of the adapter's match jobs and their tiles (compare and
+  search), divided by the queries they answered (query frames x views, since every job runs
+  every view);
 - ``peak_memory_mb``: the largest peak resident memory of any one of those jobs' processes, as
   Snakemake samples it (at the start, then every half second, later every 30 s; a match job's
   process is the Snakemake job process that runs it, with its interpreter and libraries);
-- ``descriptor_bytes``: bytes of the descriptor of one query frame, where the adapter (or the
-  inner adapter of ``seq(...)``) computes descriptors (``descriptors(images) -> (N, D)``);
-  None where it does not, since then nothing it outputs has a size per frame.
+- ``descriptor_bytes``: bytes per frame of the features the describe jobs wrote (the query side's
+  full window: rows x the dtype's size of one row), what the compare stage reads per frame.
 
+An adapter that only implements ``match()`` has no describe stage, so neither encode time nor
+descriptor bytes. Every job's time includes starting its process and reading its inputs.
 A figure no run measured is None ("not measured"), never estimated. Costs depend on the machine
 and its load, so the record names the machine and lives apart from the result tables, which stay
 byte-identical between runs.
@@ -33,6 +38,7 @@ from placebench.errors import InputError
 
 #: Cost measures: key in a record -> label on the site.
 MEASURES = {
+    "encode_seconds_per_frame": "encode time per frame (s)",
     "seconds_per_query": "time per query (s)",
     "peak_memory_mb": "peak memory (MB)",
     "descriptor_bytes": "descriptor bytes",
@@ -89,14 +95,24 @@ def read_job_benchmark(path: str | Path) -> dict[str, float | None]:
     return record
 
 
-def descriptor_bytes(adapter, images: np.ndarray) -> int | None:
-    """Bytes of the descriptor ``adapter`` computes for one image of ``images`` (uint8 (N, H, W));
-    None when the adapter (or the inner adapter of a sequence matcher) computes no descriptors."""
-    describer = adapter if hasattr(adapter, "descriptors") else getattr(adapter, "inner", None)
-    if describer is None or not hasattr(describer, "descriptors"):
+def descriptor_bytes(features: str | Path) -> int | None:
+    """Bytes per frame of a features file the describe stage wrote (``.npy``, shape (N, ...));
+    None when it holds no rows (the window was too small for the adapter)."""
+    path = Path(features)
+    try:
+        array = np.load(path, mmap_mode="r", allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise InputError(path, f"cannot be read as a features file: {exc}") from None
+    if array.ndim < 1 or array.shape[0] == 0:
         return None
-    descriptors = np.asarray(describer.descriptors(images[:1]))
-    return int(descriptors.nbytes // max(len(descriptors), 1))
+    return int(array.dtype.itemsize * int(np.prod(array.shape[1:], dtype=np.int64)))
+
+
+def encode_cost(jobs: list[str | Path], *, frames: int) -> float | None:
+    """Wall seconds per described frame of the describe ``jobs`` (benchmark files), which
+    described ``frames`` frames in all; None where a job lacks the figure or nothing was described."""
+    wall = _total([read_job_benchmark(path)["wall_s"] for path in jobs])
+    return None if wall is None or not frames else wall / frames
 
 
 def _total(values: list[float | None]) -> float | None:
@@ -124,19 +140,26 @@ def measure_costs(bench, *, runs: dict[str, dict], views: int, out: str | Path) 
     Parameters
     ----------
     bench : the :class:`placebench.benchmark.Benchmark`.
-    runs : adapter output name -> ``{"spec": ..., "jobs": [benchmark files], "queries": [query frame
-        tables of the cases the jobs ran on]}``.
+    runs : adapter output name -> ``{"jobs": [benchmark files of its match and tile jobs], "queries":
+        [query frame tables of the cases the jobs ran on], "describe": None or {"jobs": [benchmark
+        files of its describe jobs], "frames": [(frame table, windows described)], "features": the
+        folder of the query side's features}}``; the full window's file gives the descriptor size.
     views : views every job computes (its queries are query frames x views).
     """
-    from placebench.frametable import read_frame_table
-    from placebench.registry import make_adapter
+    from placebench.features import FULL_WINDOW
+    from placebench.frametable import frame_count
 
     adapters = {}
     for name, run in sorted(runs.items()):
-        tables = [read_frame_table(path) for path in run["queries"]]
-        record = adapter_cost(run["jobs"], queries=views * sum(len(t) for t in tables))
-        record["descriptor_bytes"] = descriptor_bytes(make_adapter(run["spec"]), tables[0].images) if tables else None
+        record = adapter_cost(run["jobs"], queries=views * sum(frame_count(path) for path in run["queries"]))
+        describe = run.get("describe")
+        if describe is None:
+            record["encode_seconds_per_frame"] = record["descriptor_bytes"] = None
+        else:
+            described = sum(frame_count(path) * windows for path, windows in describe["frames"])
+            record["encode_seconds_per_frame"] = encode_cost(describe["jobs"], frames=described)
+            record["descriptor_bytes"] = descriptor_bytes(Path(describe["features"]) / f"{FULL_WINDOW}.npy")
         adapters[name] = record
     write_json({"benchmark": bench.name, "protocol": bench.ranked_protocol(), "views": int(views),
                 "machine": this_machine(),
-                "measured_by": "Snakemake benchmark files of the adapter and tile jobs", "adapters": adapters}, out)
+                "measured_by": "Snakemake benchmark files of the describe, adapter and tile jobs", "adapters": adapters}, out)

@@ -26,12 +26,13 @@ from placebench.site_assets import CSS, JS
 
 #: Cost columns of the leaderboard: the cost record's key, its heading, its scale and its format.
 COST_COLUMNS = {
-    "seconds_per_query": ("time per query (ms)", 1000.0, "{:.3g}"),
+    "encode_seconds_per_frame": ("encode time per frame (ms)", 1000.0, "{:.3g}"),
+    "seconds_per_query": ("match time per query (ms)", 1000.0, "{:.3g}"),
     "peak_memory_mb": ("peak memory (MB)", 1.0, "{:.0f}"),
     "descriptor_bytes": ("descriptor bytes", 1.0, "{:.0f}"),
 }
 #: Costs the Pareto picture plots accuracy against.
-PARETO_COSTS = ("seconds_per_query", "descriptor_bytes")
+PARETO_COSTS = ("encode_seconds_per_frame", "descriptor_bytes")
 NOT_MEASURED = "not measured"
 
 

@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from placebench.costs import adapter_cost, cpu_model, descriptor_bytes, read_job_benchmark
+from placebench.costs import adapter_cost, cpu_model, descriptor_bytes, encode_cost, read_job_benchmark
 from placebench.errors import InputError
-from placebench.registry import make_adapter
 
 HEADER = "s\th:m:s\tmax_rss\tmax_vms\tmax_uss\tmax_pss\tio_in\tio_out\tmean_load\tcpu_time\n"
 
@@ -49,14 +48,25 @@ def test_a_bad_benchmark_file_is_refused_naming_it(tmp_path, text, message):
     assert str(path) in str(raised.value)
 
 
-def test_descriptor_bytes_where_the_adapter_computes_descriptors():
-    images = np.zeros((3, 32, 64), dtype=np.uint8)
-    # HOG on 64x32: 16x16 blocks moved by 8 pixels, 7 x 3 blocks of 2 x 2 cells of 9 bins, float32
-    assert descriptor_bytes(make_adapter("hog"), images) == 7 * 3 * 4 * 9 * 4
-    assert descriptor_bytes(make_adapter("seq(hog)"), images) == 7 * 3 * 4 * 9 * 4
-    # SAD and SeqSLAM compare images directly: no descriptor of theirs has a size to measure
-    assert descriptor_bytes(make_adapter("sad"), images) is None
-    assert descriptor_bytes(make_adapter("seqslam"), images) is None
+def test_descriptor_bytes_are_those_of_one_row_of_the_features_written(tmp_path):
+    np.save(tmp_path / "hog.npy", np.zeros((5, 756), np.float32))
+    np.save(tmp_path / "pixels.npy", np.zeros((3, 32, 64), np.uint8))
+    np.save(tmp_path / "none.npy", np.zeros((0, 756), np.float32))
+    assert descriptor_bytes(tmp_path / "hog.npy") == 756 * 4
+    assert descriptor_bytes(tmp_path / "pixels.npy") == 32 * 64
+    assert descriptor_bytes(tmp_path / "none.npy") is None  # a window the adapter could not describe
+    (tmp_path / "broken.npy").write_bytes(b"\x93NUMPY garbage")
+    with pytest.raises(InputError, match="cannot be read as a features file") as raised:
+        descriptor_bytes(tmp_path / "broken.npy")
+    assert "broken.npy" in str(raised.value)
+
+
+def test_encode_time_is_per_described_frame(tmp_path):
+    jobs = [_benchmark_file(tmp_path / "db.tsv", 0.75, 300.0), _benchmark_file(tmp_path / "query.tsv", 1.25, 310.0)]
+    # 10 database frames through 3 windows and 10 query frames through 7: 100 frames described in 2 s
+    assert encode_cost(jobs, frames=10 * 3 + 10 * 7) == pytest.approx(0.02)
+    assert encode_cost(jobs, frames=0) is None
+    assert encode_cost([], frames=5) is None
 
 
 def test_the_cpu_model_is_named():

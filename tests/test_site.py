@@ -117,7 +117,17 @@ def test_costs_are_what_the_runs_measured_and_stay_out_of_the_tables(runs):
         cost = record["adapters"][adapter]
         assert cost["seconds_per_query"] == pytest.approx(sum(r["s"] for r in rows) / (7 * query_frames))
         assert cost["peak_memory_mb"] == pytest.approx(max(r["max_rss"] for r in rows))
-        assert cost["descriptor_bytes"] is None  # SAD and SeqSLAM compare images, not descriptors
+        # both compare 64x32 grey images of one byte a pixel (SeqSLAM's patch-normalised)
+        assert cost["descriptor_bytes"] == 64 * 32
+    # one describe job per case side; the database side is seen through 3 column windows (full, the
+    # crops' columns 8-55 and the offset view's 0-37), the query side through 7 (full, one per crop
+    # shift, the offset view's)
+    describe = [pd.read_csv(f, sep="\t").iloc[0]["s"] for f in
+                sorted((a / "logs" / "benchmarks" / "features" / "tiny" / "seasons").glob("*/*/sad.tsv"))]
+    described = sum(len(pd.read_parquet(a / "results" / "cases" / "tiny" / "seasons" / pair / f"{side}.parquet"))
+                    * windows for pair in ("summer-winter", "summer-dusk") for side, windows in (("db", 3), ("query", 7)))
+    assert len(describe) == 4
+    assert record["adapters"]["sad"]["encode_seconds_per_frame"] == pytest.approx(sum(describe) / described)
     assert record["machine"]["cores"] == os.cpu_count() and record["machine"]["cpu"].strip()
     hog = json.loads((runs["b"] / "results" / "costs" / "tiny.json").read_text())["adapters"]["hog"]
     assert hog["descriptor_bytes"] == 7 * 3 * 4 * 9 * 4  # 7 x 3 blocks of 2 x 2 cells, 9 bins, float32
@@ -128,14 +138,14 @@ def test_costs_are_what_the_runs_measured_and_stay_out_of_the_tables(runs):
         "curves.csv", "curves.parquet", "metrics.csv", "metrics.parquet", "queries.parquet"]
     board = pd.read_csv(a / "reports" / "tiny" / "leaderboard.csv")
     assert not [c for c in board.columns if "time" in c or "memory" in c or "bytes" in c]
-    # the leaderboard of the site shows them: milliseconds per query, "not measured" where none is
+    # the leaderboard of the site shows them: milliseconds per query, bytes per frame
     page = (a / "site" / "tiny" / "index.html").read_text()
     labels = [cells[2] for cells in _cells(page, "leaderboard")]
-    times = _column(page, "leaderboard", "time per query (ms)")
+    times = _column(page, "leaderboard", "match time per query (ms)")
     for label, (value, _) in zip(labels, times):
         adapter = {"SAD": "sad", "SeqSLAM": "seqslam"}[label]
         assert float(value) == pytest.approx(1000 * record["adapters"][adapter]["seconds_per_query"])
-    assert [shown for _, shown in _column(page, "leaderboard", "descriptor bytes")] == ["not measured"] * 2
+    assert [shown for _, shown in _column(page, "leaderboard", "descriptor bytes")] == ["2048"] * 2
     assert [shown for _, shown in _column(page, "leaderboard", "cost machine")] == ["m1", "m1"]
     assert html.escape(record["machine"]["cpu"]) in page
 
@@ -157,7 +167,7 @@ def test_merged_bundles_keep_the_machine_of_each_row(runs, tmp_path):
     legend = page.split("Machines: ", 1)[1].split("</p>", 1)[0]
     assert f"{machines['HOG']}: Example CPU 9000, 64 cores" in legend
     assert f"{machines['SAD']}: {html.escape(own['cpu'])}, {own['cores']} cores" in legend
-    times = dict(zip(labels, (float(v) for v, _ in _column(page, "leaderboard", "time per query (ms)"))))
+    times = dict(zip(labels, (float(v) for v, _ in _column(page, "leaderboard", "match time per query (ms)"))))
     assert times["HOG"] == pytest.approx(1000 * meta["costs"]["adapters"]["hog"]["seconds_per_query"])
 
 
@@ -168,7 +178,17 @@ def test_the_page_shows_the_pareto_picture_distance_matrices_and_route_map(runs,
     assert result.returncode == 0, result.stderr
     page = (out / "tiny" / "index.html").read_text()
     assert "<img src='pareto.png'" in page and (out / "tiny" / "pareto.png").stat().st_size > 0
-    assert "Not measured, so not drawn: SAD (descriptor bytes); SeqSLAM (descriptor bytes)." in page
+    assert "Not measured, so not drawn" not in page  # every adapter here has a describe stage
+    # a bundle whose record lacks a figure (as one of an adapter with only match() would): named, not drawn
+    unmeasured = tmp_path / "unmeasured"
+    shutil.copytree(runs["a"] / "results" / "bundles" / "tiny", unmeasured)
+    meta = json.loads((unmeasured / "bundle.json").read_text())
+    meta["costs"]["adapters"]["sad"]["descriptor_bytes"] = None
+    (unmeasured / "bundle.json").write_text(json.dumps(meta))
+    result = _placebench("publish", unmeasured, "-o", tmp_path / "site-unmeasured")
+    assert result.returncode == 0, result.stderr
+    assert ("Not measured, so not drawn: SAD (descriptor bytes)."
+            in (tmp_path / "site-unmeasured" / "tiny" / "index.html").read_text())
     # each picture is the declared output of the rule that drew it, carried through the bundle
     matrix = out / "tiny" / "figures" / "loops-summer+winter-sad.png"
     assert "src='figures/loops-summer+winter-sad.png'" in page
@@ -321,13 +341,13 @@ def test_the_site_in_headless_chromium(served_site):
                           "return [d.scrollWidth, d.clientWidth]")
         assert box[0] <= box[1], f"the leaderboard is {box[0]} px wide in {box[1]} px"
         # Cost columns sort by their measured values; 'not measured' goes last.
-        for heading in ("time per query (ms)", "descriptor bytes"):
+        for heading in ("encode time per frame (ms)", "match time per query (ms)", "descriptor bytes"):
             index = heads.index(heading)
             browser.click(f"#leaderboard thead th:nth-child({index + 1})")
             values = column(index)
             measured = [float(v) for v in values if v]
             assert measured == sorted(measured) and values[:len(measured)] == [repr(v) for v in measured]
-        assert len([v for v in column(heads.index("time per query (ms)")) if v]) == 3
+        assert len([v for v in column(heads.index("match time per query (ms)")) if v]) == 3
         # The same page works from file://: every image loads.
         browser.get((out / "tiny" / "index.html").as_uri())
         assert browser.run("return Array.from(document.images).every(i => i.complete && i.naturalWidth > 0)")

@@ -92,13 +92,17 @@ def bundle_inputs(wildcards):
 
 
 def cost_runs(wildcards):
-    """Per adapter of the benchmark: its spec, the benchmark files of its match and tile jobs on
-    the ranked protocol's cases, and those cases' query frame tables (placebench.costs)."""
+    """Per adapter of the benchmark, on the ranked protocol's cases: the benchmark files of its
+    match and tile jobs, the cases' query frame tables and, for an adapter with a describe stage,
+    its describe jobs' benchmark files, the frame tables they described with the windows each
+    wrote, and the query side's full-window features (placebench.costs)."""
     bench = BENCHMARKS[wildcards.benchmark]
     protocol = bench.ranked_protocol()
+    width = bench.frames["width"]
     runs = {}
     for name, spec in zip(bench.adapter_outputs, bench.adapters):
         jobs, queries = [], []
+        describe = {"jobs": [], "frames": [], "features": None} if adapter_is_tiled(spec) else None
         for case in bench.cases():
             if case.protocol != protocol:
                 continue
@@ -107,12 +111,25 @@ def cost_runs(wildcards):
             jobs += [tile.replace("results/tiles/", "logs/benchmarks/tiles/", 1).removesuffix(".npy") + ".tsv"
                      for tile in adapter_inputs(job).get("tiles", [])]
             queries.append(f"{case_dir(job)}/query.parquet")
-        runs[name] = {"spec": spec, "jobs": jobs, "queries": queries}
+            if describe is not None:
+                describer = describer_name(spec)
+                for side in ("db", "query"):
+                    describe["jobs"].append(
+                        f"logs/benchmarks/features/{bench.name}/{protocol}/{case.pair}/{side}/{describer}.tsv")
+                    describe["frames"].append(
+                        (f"{case_dir(job)}/{side}.parquet", len(side_windows(side, views=VIEWS, width=width))))
+                describe["features"] = f"{features_dir(job)}/query/{describer}"
+        runs[name] = {"jobs": jobs, "queries": queries, "describe": describe}
     return runs
 
 
 def cost_inputs(wildcards):
-    return [path for run in cost_runs(wildcards).values() for path in (*run["jobs"], *run["queries"])]
+    inputs = []
+    for run in cost_runs(wildcards).values():
+        inputs += [*run["jobs"], *run["queries"]]
+        if run["describe"] is not None:
+            inputs += [*run["describe"]["jobs"], run["describe"]["features"]]
+    return inputs
 
 
 def traversal_source(wildcards):
