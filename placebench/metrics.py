@@ -219,6 +219,57 @@ def within_d_of(found: Outcomes) -> float:
     return float(np.count_nonzero(found.within_d & counted) / total) if total else float("nan")
 
 
+@dataclass(frozen=True)
+class RecallAtN:
+    """:func:`recall_at_n_of` as a metric of outcomes that the bootstrap also computes for many
+    resamples at once (:meth:`of_resamples`): it only counts queries."""
+
+    n: int
+
+    def __call__(self, found: Outcomes) -> float:
+        return recall_at_n_of(found, n=self.n)
+
+    def of_resamples(self, found: Outcomes, rows: np.ndarray) -> np.ndarray:
+        """The metric of each resample ``found.take(rows[b])``; rows int (B, m). float64 (B,)."""
+        if self.n < 1:
+            raise ValueError(f"n must be at least 1, got {self.n}")
+        if self.n > found.depth:
+            return np.full(len(rows), np.nan)
+        counted = found.positive & found.known
+        hit = counted & (found.first_true_rank >= 1) & (found.first_true_rank <= self.n)
+        return _shares(hit, counted, rows, empty=0.0)
+
+
+@dataclass(frozen=True)
+class WithinD:
+    """:func:`within_d_of` as a metric of outcomes that the bootstrap also computes for many
+    resamples at once (:meth:`of_resamples`)."""
+
+    def __call__(self, found: Outcomes) -> float:
+        return within_d_of(found)
+
+    def of_resamples(self, found: Outcomes, rows: np.ndarray) -> np.ndarray:
+        """The metric of each resample ``found.take(rows[b])``; rows int (B, m). float64 (B,)."""
+        counted = found.has_reference & found.known
+        return _shares(found.within_d & counted, counted, rows, empty=float("nan"))
+
+
+#: The metrics that count queries and so have :meth:`of_resamples`.
+CountingMetric = RecallAtN | WithinD
+
+
+def _shares(hit: np.ndarray, counted: np.ndarray, rows: np.ndarray, *, empty: float) -> np.ndarray:
+    """Per resample (rows of ``rows``): drawn queries that ``hit`` / drawn queries ``counted``, or
+    ``empty`` where none is counted. Counts are integers, so each share is the same correctly
+    rounded quotient as the metric's own."""
+    totals = np.count_nonzero(counted[rows], axis=1)
+    hits = np.count_nonzero(hit[rows], axis=1)
+    shares = np.full(len(rows), empty)
+    some = totals > 0
+    shares[some] = hits[some] / totals[some]
+    return shares
+
+
 # -- the same metrics of matches and ground truth -----------------------------------------------
 
 

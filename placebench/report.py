@@ -44,8 +44,8 @@ METRIC_LABELS = {
 #: The metrics that get a bootstrap interval, each a function of per-query outcomes.
 INTERVAL_METRICS = {
     "auc_pr": lambda found: metrics.auc_pr(metrics.pr_curve_of(found)),
-    **{f"recall_at_{n}": (lambda found, n=n: metrics.recall_at_n_of(found, n=n)) for n in metrics.RECALL_NS},
-    "top1_within_2": metrics.within_d_of,
+    **{f"recall_at_{n}": metrics.RecallAtN(n) for n in metrics.RECALL_NS},
+    "top1_within_2": metrics.WithinD(),
 }
 #: Columns of the leaderboard whose figure is shown with its interval.
 LEADERBOARD_INTERVALS = ("auc_pr", "recall_at_1", "recall_at_5", "recall_at_10", "recall_at_20")

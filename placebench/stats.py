@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import norm
 
-from placebench.metrics import Outcomes
+from placebench.metrics import CountingMetric, Outcomes
 
 
 @dataclass(frozen=True)
@@ -100,7 +100,8 @@ def resampled(runs: Mapping[str, Outcomes], metrics: Mapping[str, Metric], *,
     Parameters
     ----------
     runs : case name -> the outcomes of one adapter (one view) on that case.
-    metrics : metric name -> function of outcomes.
+    metrics : metric name -> function of outcomes; a :data:`~placebench.metrics.CountingMetric`
+        is computed for every resample at once.
 
     Returns
     -------
@@ -108,13 +109,35 @@ def resampled(runs: Mapping[str, Outcomes], metrics: Mapping[str, Metric], *,
     """
     estimate = {name: float(np.mean([fn(found) for found in runs.values()])) for name, fn in metrics.items()}
     totals = {name: np.zeros(settings.resamples) for name in metrics}
+    counting = {name: fn for name, fn in metrics.items() if isinstance(fn, CountingMetric)}
+    others = {name: fn for name, fn in metrics.items() if name not in counting}
     for case, found in runs.items():
-        rows = case_resamples(case, len(found), settings)
+        drawn = case_resamples(case, len(found), settings)
+        for name, fn in counting.items():
+            totals[name] += fn.of_resamples(found, drawn)
+        if not others:
+            continue
+        by_score, rows = _in_score_order(found, drawn)
         for b in range(settings.resamples):
-            sample = found.take(rows[b])
-            for name, fn in metrics.items():
+            sample = by_score.take(rows[b])
+            for name, fn in others.items():
                 totals[name][b] += fn(sample)
     return estimate, {name: values / len(runs) for name, values in totals.items()}
+
+
+def _in_score_order(found: Outcomes, rows: np.ndarray) -> tuple[Outcomes, np.ndarray]:
+    """``found`` sorted by score (stable, unmatched last) and each resample's positions in it, sorted.
+
+    A resample is a multiset of queries and every metric counts queries, so each resample is taken
+    in score order: the precision-recall curve's sort then meets sorted scores, and every metric
+    is the same as of the resample in drawn order (tests/test_stats.py checks that it is equal).
+    """
+    order = np.argsort(found.score, kind="stable")
+    # positions as narrow as they fit: numpy sorts 16-bit integers by radix, in linear time
+    narrow = np.int16 if len(order) <= np.iinfo(np.int16).max else np.int64
+    rank = np.empty(len(order), narrow)
+    rank[order] = np.arange(len(order), dtype=narrow)
+    return found.take(order), np.sort(rank[rows], axis=1, kind="stable")
 
 
 def interval(values: np.ndarray, *, level: float = 0.95) -> tuple[float, float]:

@@ -147,3 +147,32 @@ def test_claim_verdicts():
     assert verdict("good > bad").startswith("Claim (a paper, §1): \u201cgood beats bad\u201d")
     assert "CANNOT TELL" in check_claim({"text": "t", "source": "s", "metric": "recall_at_1", "expect": ["good > bad"]},
                                         table, protocol="seasons", pairs=["a-b"], intervals=None, labels={})
+
+
+def test_resampled_metrics_equal_those_of_each_resample_in_drawn_order():
+    # ties in score, unmatched queries and soft-only matches: every metric of every resample must be
+    # exactly that of the resample taken as drawn (the order only speeds the curve's sort up)
+    from placebench.report import INTERVAL_METRICS
+    from placebench.stats import case_resamples
+
+    rng = np.random.default_rng(5)
+    m = 240
+    gt = by_frame_sync(np.arange(m), np.arange(m), tolerance_frames=1)
+    soft = by_frame_sync(np.arange(m), np.arange(m), tolerance_frames=3)
+    matched = np.where(rng.random(m) < 0.5, np.arange(m), rng.integers(0, m, m)).astype(np.int64)
+    matched[rng.random(m) < 0.1] = -1
+    score = np.round(rng.random(m), 1)  # ten distinct scores: many ties
+    score[matched < 0] = np.nan
+    ranking = np.stack([matched, (matched + 2) % m, (matched + 1) % m, (matched + 5) % m, (matched + 3) % m], 1)
+    ranking[matched < 0] = 0
+    ranking[:, 0] = matched
+    found = metrics.outcomes(Matches(matched, score, ranking), gt, soft=soft)
+    assert found.soft_only.any() and (~found.matched).any()
+    settings = BootstrapSettings(resamples=50, seed=3)
+    wanted = dict(INTERVAL_METRICS)
+    assert np.isnan(wanted["recall_at_10"](found))  # the ranking holds 5
+    _, values = resampled({"seasons/a-b": found}, wanted, settings=settings)
+    rows = case_resamples("seasons/a-b", m, settings)
+    for name, fn in wanted.items():
+        drawn = np.array([fn(found.take(rows[b])) for b in range(settings.resamples)])
+        np.testing.assert_array_equal(values[name], drawn, err_msg=name)
