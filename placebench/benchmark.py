@@ -137,6 +137,14 @@ class Benchmark:
         rates = {case.rate for case in self.cases() if traversal in (case.db_traversal, case.query_traversal)}
         return sorted(rates)
 
+    def sample_rate(self, traversal: str) -> str | None:
+        """The rate token of the frames that show what ``traversal`` looks like: the benchmark's
+        own rate where its cases use it, else the first rate they use (a traversal split at its
+        native rate); None when no case uses the traversal."""
+        rates = self.frame_rates(traversal)
+        own = rate_token(self.frames["fps"])
+        return own if own in rates else (rates[0] if rates else None)
+
 
 def present_traversals(bench: Benchmark, data_dir: str | Path) -> tuple[Benchmark, list[str]]:
     """``bench`` without its optional traversals whose data is absent under ``data_dir``.

@@ -117,7 +117,6 @@ def export_run(bench: Benchmark, *, project: str | Path = ".", reports: str | Pa
 
     from placebench.bundle import export_bundle
     from placebench.errors import InputError
-    from placebench.benchmark import rate_token
 
     project = Path(project)
     reports = project / reports
@@ -126,8 +125,8 @@ def export_run(bench: Benchmark, *, project: str | Path = ".", reports: str | Pa
     for path in (tables / "metrics.parquet", tables / "curves.parquet", tables / "queries.parquet", provenance_path):
         if not path.is_file():
             raise InputError(path, f"is missing: run the workflow for benchmark {bench.name!r} first")
-    rate = rate_token(bench.frames["fps"])
-    frames = {t: str(project / "results" / "frames" / bench.name / t / f"{rate}.parquet") for t in bench.traversals}
+    frames = {t: str(project / "results" / "frames" / bench.name / t / f"{bench.sample_rate(t)}.parquet")
+              for t in bench.traversals if bench.sample_rate(t)}
     frames = {t: p for t, p in frames.items() if Path(p).is_file()}
     cases = {(c.protocol, c.pair): str(project / "results" / "cases" / bench.name / c.protocol / c.pair)
              for c in bench.cases()}

@@ -134,3 +134,16 @@ def test_utm_ground_truth_reads_image_folders_in_name_order_within_25_m(tmp_path
     with pytest.raises(InputError, match="traversal\\(s\\) summer, winter are not image folders") as info:
         load_benchmark(path)
     assert str(path) in str(info.value)
+
+
+def test_sample_frames_are_at_the_rate_the_traversals_cases_use():
+    from pathlib import Path
+
+    definitions = Path(__file__).resolve().parents[1] / "benchmarks"
+    embedded = load_benchmark(definitions / "embedded.yaml")
+    # season pairs at 1 fps: every traversal is shown at the benchmark's own rate
+    assert {embedded.sample_rate(t) for t in embedded.traversals} == {"1fps"}
+    # one video split into alternate frames at its native rate: no 1 fps frames exist to show
+    clip = load_benchmark(definitions / "gopro-clip.yaml")
+    assert clip.frames["fps"] == 1
+    assert [clip.sample_rate(t) for t in clip.traversals] == ["native"]

@@ -79,11 +79,11 @@ def bundle_inputs(wildcards):
     """What a benchmark's bundle is made from: its tables, the report's provenance, frames and cases."""
     bench = BENCHMARKS[wildcards.benchmark]
     inputs = report_inputs(wildcards)
-    rate = rate_token(bench.frames["fps"])
     return {
         "tables": [inputs["metrics"], inputs["curves"], inputs["queries"]],
         "provenance": f"{REPORTS}/{bench.name}/provenance.json",
-        "frames": [f for f in inputs["frames"] if f.endswith(f"/{rate}.parquet")],
+        "frames": [f"results/frames/{bench.name}/{t}/{bench.sample_rate(t)}.parquet"
+                   for t in bench.traversals if bench.sample_rate(t)],
         "cases": [f"results/cases/{bench.name}/{c.protocol}/{c.pair}/{part}.parquet"
                   for c in bench.cases() for part in ("db", "query", "gt")],
         "costs": f"results/costs/{bench.name}.json",
