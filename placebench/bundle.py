@@ -84,7 +84,11 @@ SCHEMA = {
             "route_map": {"type": ["string", "null"]},
             "distance_matrices": {"type": "array", "items": {
                 "type": "object", "required": ["sequence", "adapter", "label", "image"],
-                "properties": {"sequence": _TEXT, "adapter": _TEXT, "label": _TEXT, "image": _TEXT}}}}},
+                "properties": {"sequence": _TEXT, "adapter": _TEXT, "label": _TEXT, "image": _TEXT}}},
+            "pair_matrices": {"type": "array", "items": {
+                "type": "object", "required": ["protocol", "pair", "describer", "label", "image"],
+                "properties": {"protocol": _TEXT, "pair": _TEXT, "describer": _TEXT, "label": _TEXT,
+                               "image": _TEXT}}}}},
         "gallery": {"type": "array", "items": {
             "type": "object", "required": ["protocol", "pair", "adapter", "query", "correct", "images"],
             "properties": {"images": {"type": "array", "items": _TEXT, "minItems": 3, "maxItems": 3}}}},
@@ -150,8 +154,9 @@ def export_bundle(bench, *, metrics: str | Path, curves: str | Path, queries: st
     cases : (protocol, pair) -> the case folder (``db.parquet``, ``query.parquet``, ``gt.parquet``).
     provenance : the report's provenance (:func:`placebench.workflow.make_report`).
     costs : the run's cost record (:func:`placebench.costs.measure_costs`); None: not measured.
-    figures : ``route_map`` (a PNG or None) and ``distance_matrices`` (``sequence``, ``adapter``,
-        ``label``, ``path`` of each loop-closure picture).
+    figures : ``route_map`` (a PNG or None), ``distance_matrices`` (``sequence``, ``adapter``,
+        ``label``, ``path`` of each loop-closure picture) and ``pair_matrices`` (``protocol``,
+        ``pair``, ``describer``, ``label``, ``path`` of each case's distance matrix).
     """
     from placebench.frametable import read_frame_table
     from placebench.groundtruth import read_ground_truth
@@ -202,7 +207,7 @@ def export_bundle(bench, *, metrics: str | Path, curves: str | Path, queries: st
                             _png(image, out / name)
                     gallery.append({"protocol": protocol, "pair": pair, "adapter": adapter, "query": q,
                                     "correct": bool(correct), "images": names})
-    copied = {"route_map": None, "distance_matrices": []}
+    copied = {"route_map": None, "distance_matrices": [], "pair_matrices": []}
     figures = figures or {}
     if figures.get("route_map"):
         copied["route_map"] = _copy_figure(figures["route_map"], out / "figures" / "route_map.png", out)
@@ -210,6 +215,10 @@ def export_bundle(bench, *, metrics: str | Path, curves: str | Path, queries: st
         name = f"figures/loops-{item['sequence']}-{item['adapter']}.png"
         copied["distance_matrices"].append({"sequence": item["sequence"], "adapter": item["adapter"],
                                             "label": item["label"], "image": _copy_figure(item["path"], out / name, out)})
+    for item in figures.get("pair_matrices", []):
+        name = f"figures/pair-{item['protocol']}-{item['pair']}-{item['describer']}.png"
+        copied["pair_matrices"].append({key: item[key] for key in ("protocol", "pair", "describer", "label")}
+                                       | {"image": _copy_figure(item["path"], out / name, out)})
     meta = {
         "schema_version": SCHEMA_VERSION,
         "benchmark": {

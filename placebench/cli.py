@@ -150,6 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
     convert.add_argument("--n-db", required=True, type=int, metavar="N", help="number of database (reference) images")
     convert.add_argument("--n-query", required=True, type=int, metavar="M", help="number of query images")
     add_describe_parser(commands)
+    add_pair_matrix_parser(commands)
     add_evaluate_parser(commands)
     add_export_views_parser(commands)
     add_site_commands(commands)
@@ -184,6 +185,33 @@ def run_describe(args: argparse.Namespace) -> int:
                            f"{len(args.out)} outputs)")
     describe_frames(args.adapter, args.frames, outputs=dict(zip(args.window, args.out)))
     print(f"{PROG} describe: features of {args.frames} ({', '.join(args.window)}) written")
+    return 0
+
+
+def add_pair_matrix_parser(commands) -> None:
+    matrix = commands.add_parser(
+        "pair-matrix",
+        help="draw the distance matrix of a case from its features (the workflow's pair_matrix job)",
+        description=(
+            "Compare every database frame with every query frame by the compare stage of ADAPTER, from the "
+            "full-image features its describe job wrote (DB_FEATURES/full.npy, QUERY_FEATURES/full.npy), "
+            "mean-pooled to at most 400 x 400 cells, with the ground truth's reference match of each query "
+            "drawn over it; write the picture to PNG atomically."
+        ),
+    )
+    matrix.add_argument("adapter", metavar="ADAPTER", help="a variant that declares its stages, e.g. hog")
+    matrix.add_argument("db_features", metavar="DB_FEATURES", type=Path, help="features folder of the database side")
+    matrix.add_argument("query_features", metavar="QUERY_FEATURES", type=Path, help="features folder of the query side")
+    matrix.add_argument("gt", metavar="GT", type=Path, help="the case's ground truth (gt.parquet)")
+    matrix.add_argument("-o", "--out", required=True, type=Path, metavar="PNG", help="the picture (written atomically)")
+    matrix.add_argument("--title", default="", help="the picture's title")
+
+
+def run_pair_matrix(args: argparse.Namespace) -> int:
+    from placebench.pairmatrix import pair_matrix_figure
+
+    pair_matrix_figure(args.adapter, args.db_features, args.query_features, args.gt, out=args.out, title=args.title)
+    print(f"{PROG} pair-matrix: {args.out} written")
     return 0
 
 
@@ -452,6 +480,8 @@ def main(argv: list[str] | None = None) -> int:
             return run_convert(args)
         if args.command == "describe":
             return run_describe(args)
+        if args.command == "pair-matrix":
+            return run_pair_matrix(args)
         if args.command == "evaluate":
             return run_evaluate(args)
         if args.command == "export-views":

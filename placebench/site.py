@@ -170,15 +170,28 @@ def _copy(bundle: Bundle, name: str, out: Path, *, folder: str = "frames") -> st
 
 
 def _figures_section(merged: dict, out: Path) -> list[str]:
-    """The loop-closure distance matrices and the route map, from the bundles that have them."""
-    matrices, route = {}, None
+    """The cases' and the loop-closure distance matrices and the route map, from the bundles that have them."""
+    pairs, matrices, route = {}, {}, None
     for bundle in {id(b): b for b in merged["origin"].values()}.values():
         figures = bundle.meta.get("figures", {})
+        for item in figures.get("pair_matrices", []):
+            pairs.setdefault((item["protocol"], item["pair"], item["describer"]), (bundle, item))
         for item in figures.get("distance_matrices", []):
             matrices.setdefault((item["sequence"], item["adapter"]), (bundle, item))
         if route is None and figures.get("route_map"):
             route = (bundle, figures["route_map"])
     parts = []
+    if pairs:
+        parts.append("<h2>Distance matrices of the pairs</h2><p class='note'>Every database frame (rows) against "
+                     "every query frame (columns) of each case of the ranked protocol, as the compare stage of "
+                     "each algorithm gives them on the full images (darker is more similar; mean-pooled to at "
+                     "most 400 x 400 cells); the white dots are the ground truth's match of each query.</p>"
+                     "<div class='figures'>")
+        for _, (bundle, item) in sorted(pairs.items()):
+            caption = f"{item['pair']}, {item['label']}"
+            parts.append(f"<figure><img src='{e(_copy(bundle, item['image'], out, folder='figures'))}' "
+                         f"alt='{e('distance matrix of ' + caption)}'><figcaption>{e(caption)}</figcaption></figure>")
+        parts.append("</div>")
     if matrices:
         parts.append("<h2>Distance matrices</h2><p class='note'>Loop closure: the distance between every two frames "
                      "of a sequence (one traversal, or traversals one after the other), darker is more similar; a "

@@ -117,6 +117,7 @@ def export_run(bench: Benchmark, *, project: str | Path = ".", reports: str | Pa
 
     from placebench.bundle import export_bundle
     from placebench.errors import InputError
+    from placebench.pairmatrix import pair_matrices
 
     project = Path(project)
     reports = project / reports
@@ -136,7 +137,10 @@ def export_run(bench: Benchmark, *, project: str | Path = ".", reports: str | Pa
               "path": str(reports / bench.name / "loops" / f"{sequence}-{output_name(spec)}.png")}
              for sequence in bench.loop_sequences() for spec in bench.loop_closure["adapters"]]
     route = reports / bench.name / "route_map.png"
+    pairs = [{key: item[key] for key in ("protocol", "pair", "describer", "label", "path")}
+             for item in pair_matrices(bench, reports=reports)]
     figures = {"distance_matrices": [f for f in loops if Path(f["path"]).is_file()],
+               "pair_matrices": [f for f in pairs if Path(f["path"]).is_file()],
                "route_map": str(route) if bench.route_map and route.is_file() else None}
     export_bundle(bench, metrics=tables / "metrics.parquet", curves=tables / "curves.parquet",
                   queries=tables / "queries.parquet", frames=frames, cases=cases,

@@ -193,6 +193,13 @@ def test_the_page_shows_the_pareto_picture_distance_matrices_and_route_map(runs,
     matrix = out / "tiny" / "figures" / "loops-summer+winter-sad.png"
     assert "src='figures/loops-summer+winter-sad.png'" in page
     assert matrix.read_bytes() == (runs["a"] / "reports" / "tiny" / "loops" / "summer+winter-sad.png").read_bytes()
+    # a distance matrix per case of the ranked protocol and per algorithm with a describe stage
+    for pair in ("summer-winter", "summer-dusk"):
+        for describer in ("seqslam", "sad", "hog"):
+            name = f"pair-seasons-{pair}-{describer}.png"
+            assert f"src='figures/{name}'" in page, name
+        assert ((out / "tiny" / "figures" / f"pair-seasons-{pair}-sad.png").read_bytes()
+                == (runs["a"] / "reports" / "tiny" / "matrices" / "seasons" / pair / "sad.png").read_bytes())
     assert "src='figures/route_map.png'" in page
     assert ((out / "tiny" / "figures" / "route_map.png").read_bytes()
             == (runs["a"] / "reports" / "tiny" / "route_map.png").read_bytes())
@@ -200,7 +207,9 @@ def test_the_page_shows_the_pareto_picture_distance_matrices_and_route_map(runs,
     result = _placebench("publish", runs["c"] / "results" / "bundles" / "tiny", "-o", alone)
     assert result.returncode == 0, result.stderr
     page = (alone / "tiny" / "index.html").read_text()
-    assert "Distance matrices" not in page and "Route map" not in page  # C has neither
+    # C has no loop closure and no route map, but its pair has its distance matrix
+    assert "<h2>Distance matrices</h2>" not in page and "Route map" not in page
+    assert "src='figures/pair-seasons-summer-winter-sad.png'" in page
 
 
 def test_two_runs_with_different_adapters_merge_into_one_leaderboard(runs, tmp_path):
@@ -334,7 +343,8 @@ def test_the_site_in_headless_chromium(served_site):
         browser.run("const s = document.querySelector('select.family-filter'); s.value = '';"
                     "s.dispatchEvent(new Event('change'));")
         # The new pictures load, and the leaderboard fits the page without scrolling sideways.
-        for selector in ("img[src='pareto.png']", "img[src^='figures/loops-']", "img.route"):
+        for selector in ("img[src='pareto.png']", "img[src^='figures/loops-']", "img[src^='figures/pair-']",
+                         "img.route"):
             assert browser.run(f"const i = document.querySelector(\"{selector}\"); "
                                "return i !== null && i.complete && i.naturalWidth > 0"), selector
         box = browser.run("const d = document.getElementById('leaderboard').parentElement; "

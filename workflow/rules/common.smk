@@ -8,7 +8,8 @@ from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
 from placebench.benchmark import load_benchmark, present_traversals, rate_token
-from placebench.registry import output_name
+from placebench.pairmatrix import pair_matrices
+from placebench.registry import display_label, output_name
 from placebench.pipeline import build_case, evaluate, extract_traversal, loop_closure, run_adapter
 from placebench.views import VIEWS
 from placebench.workflow import (
@@ -87,7 +88,7 @@ def bundle_inputs(wildcards):
         "cases": [f"results/cases/{bench.name}/{c.protocol}/{c.pair}/{part}.parquet"
                   for c in bench.cases() for part in ("db", "query", "gt")],
         "costs": f"results/costs/{bench.name}.json",
-        "figures": loop_figures(bench) + inputs["route_map"],
+        "figures": loop_figures(bench) + inputs["route_map"] + [m["path"] for m in pair_matrices(bench, reports=REPORTS)],
     }
 
 
@@ -270,6 +271,10 @@ def loop_targets(bench):
         for sequence in bench.loop_sequences()
         for spec in bench.loop_closure["adapters"]
     ]
+
+
+def pair_matrix_title(wildcards):
+    return f"{wildcards.pair}, {display_label(describer_of(wildcards))}"
 
 
 def loop_figures(bench):

@@ -46,6 +46,30 @@ rule route_map:
         draw_route_map(BENCHMARKS[wildcards.benchmark], params.logs, out_figure=output.figure, out_counts=output.counts)
 
 
+# The distance matrix of each case of the ranked protocol, per algorithm with a describe stage,
+# from the features its describe jobs wrote (placebench.pairmatrix).
+rule pair_matrix:
+    input:
+        db="results/features/{benchmark}/{protocol}/{pair}/db/{describer}",
+        query="results/features/{benchmark}/{protocol}/{pair}/query/{describer}",
+        gt="results/cases/{benchmark}/{protocol}/{pair}/gt.parquet",
+    output:
+        f"{REPORTS}/{{benchmark}}/matrices/{{protocol}}/{{pair}}/{{describer}}.png",
+    params:
+        cli=PLACEBENCH_CLI,
+        spec=describer_of,
+        title=pair_matrix_title,
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    log:
+        "logs/matrices/{benchmark}/{protocol}/{pair}/{describer}.log",
+    shell:
+        "{params.cli} pair-matrix {params.spec:q} {input.db:q} {input.query:q} {input.gt:q} --out {output:q}"
+        " --title {params.title:q} > {log:q} 2>&1"
+
+
 # What each adapter's runs cost, from the benchmark files of its jobs (placebench.costs). Not a
 # result table: times depend on the machine and its load.
 

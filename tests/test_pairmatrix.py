@@ -1,0 +1,62 @@
+"""The distance matrix of a pair: mean-pooled blocks of the compare stage, and its bad inputs named."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from placebench.errors import InputError
+from placebench.groundtruth import by_frame_sync, write_ground_truth
+from placebench.pairmatrix import pair_matrix_figure, pool_edges, pooled_distances
+from placebench.registry import make_adapter
+
+
+def test_pool_edges_split_into_nearly_equal_runs():
+    assert pool_edges(7, size=3).tolist() == [0, 2, 5, 7]  # 7 / 3 = 2.33: runs of 2, 3, 2
+    assert pool_edges(4, size=400).tolist() == [0, 1, 2, 3, 4]  # fewer frames than cells: one cell each
+
+
+@pytest.mark.parametrize("block_rows", [1, 2, 3, 2048])
+def test_cells_are_the_means_of_their_runs_whatever_the_block(block_rows):
+    # constant frames: SAD's distance between database frame i and query frame j grows with |10 i - 10 j|
+    sad = make_adapter("sad")
+    db = np.stack([np.full((32, 64), 10 * i, np.uint8) for i in range(7)])
+    query = np.stack([np.full((32, 64), 10 * j, np.uint8) for j in range(5)])
+    full = sad.compare(db, query, n_db=7).astype(np.float64)
+    assert full[3, 1] > full[2, 1] > full[1, 1] == 0
+    pooled = pooled_distances(sad, db, query, n_db=7, size=3, block_rows=block_rows)
+    # rows 0-1 | 2-4 | 5-6 against columns 0-1 | 2 | 3-4
+    assert pooled.shape == (3, 3)
+    assert pooled[0, 0] == pytest.approx(full[0:2, 0:2].mean())
+    assert pooled[1, 1] == pytest.approx(full[2:5, 2].mean())
+    assert pooled[2, 2] == pytest.approx(full[5:7, 3:5].mean())
+    assert pooled[2, 0] == pytest.approx(full[5:7, 0:2].mean())
+
+
+def _features(folder, array):
+    folder.mkdir(parents=True)
+    np.save(folder / "full.npy", array)
+    return folder
+
+
+def test_a_picture_is_drawn_and_bad_inputs_are_named(tmp_path):
+    images = np.random.default_rng(1).integers(0, 255, (6, 32, 64), dtype=np.uint8)
+    db, query = _features(tmp_path / "db", images), _features(tmp_path / "query", images[:4])
+    gt = tmp_path / "gt.parquet"
+    write_ground_truth(by_frame_sync(np.arange(6), np.arange(4), tolerance_frames=0), gt)
+    out = tmp_path / "matrix.png"
+    pair_matrix_figure("sad", db, query, gt, out=out, title="a <b> title")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    wrong = tmp_path / "gt-wrong.parquet"
+    write_ground_truth(by_frame_sync(np.arange(5), np.arange(4), tolerance_frames=0), wrong)
+    with pytest.raises(InputError, match="ground truth of 5 x 4 frames, the features are 6 x 4") as raised:
+        pair_matrix_figure("sad", db, query, wrong, out=tmp_path / "other.png", title="")
+    assert str(wrong) in str(raised.value) and not (tmp_path / "other.png").exists()
+    empty = _features(tmp_path / "empty", np.zeros((0, 32, 64), np.uint8))
+    with pytest.raises(InputError, match="holds no features") as raised:
+        pair_matrix_figure("sad", empty, query, gt, out=tmp_path / "other.png", title="")
+    assert str(empty / "full.npy") in str(raised.value)
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "full.npy").write_bytes(b"not a numpy file")
+    with pytest.raises(InputError, match="cannot be read as a features file"):
+        pair_matrix_figure("sad", tmp_path / "broken", query, gt, out=tmp_path / "other.png", title="")
