@@ -108,17 +108,18 @@ def pair_matrix_figure(spec: str, db_features: str | Path, query_features: str |
 
 def pair_matrices(bench, *, reports: str | Path) -> list[dict]:
     """The distance-matrix pictures of ``bench``: one per case of its ranked protocol and per
-    algorithm with a describe stage among its adapters (the first variant listed; ``seq(x)``
-    counts as ``x``), each ``{"protocol", "pair", "describer", "spec", "label", "path"}``."""
+    algorithm with a describe stage among its adapters that can match its full frames (the first
+    variant listed; ``seq(x)`` counts as ``x``), each ``{"protocol", "pair", "describer", "spec", "label", "path"}``."""
     from placebench.features import describer_name, describer_spec
     from placebench.registry import display_label, make_adapter
     from placebench.tiles import is_tiled
 
     chosen = {}
+    width, height = bench.frames["width"], bench.frames["height"]
     for spec in bench.adapters:
         inner = describer_spec(spec)
         adapter = make_adapter(inner)
-        if is_tiled(adapter) and adapter.name not in chosen:
+        if is_tiled(adapter) and adapter.name not in chosen and adapter.cannot_match(width, height) is None:
             chosen[adapter.name] = inner
     protocol = bench.ranked_protocol()
     return [{"protocol": protocol, "pair": case.pair, "describer": describer_name(spec), "spec": spec,

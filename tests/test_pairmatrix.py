@@ -60,3 +60,24 @@ def test_a_picture_is_drawn_and_bad_inputs_are_named(tmp_path):
     (tmp_path / "broken" / "full.npy").write_bytes(b"not a numpy file")
     with pytest.raises(InputError, match="cannot be read as a features file"):
         pair_matrix_figure("sad", tmp_path / "broken", query, gt, out=tmp_path / "other.png", title="")
+
+
+def test_pictures_are_listed_per_ranked_case_and_algorithm_that_can_match_the_frames():
+    from dataclasses import replace
+    from pathlib import Path
+
+    from placebench.benchmark import load_benchmark
+    from placebench.pairmatrix import pair_matrices
+
+    bench = load_benchmark(Path(__file__).resolve().parents[1] / "benchmarks" / "embedded.yaml")
+    listed = pair_matrices(bench, reports="reports")
+    ranked = [case.pair for case in bench.cases() if case.protocol == bench.ranked_protocol()]
+    # seqslam, sad, hog; seq(sad) and seq(hog) describe as sad and hog
+    assert sorted({m["describer"] for m in listed}) == ["hog", "sad", "seqslam"]
+    assert sorted(m["pair"] for m in listed) == sorted(ranked * 3)
+    assert listed[0]["path"] == f"reports/embedded/matrices/{listed[0]['protocol']}/{listed[0]['pair']}/{listed[0]['describer']}.png"
+    # frames smaller than HOG's least size: HOG gets no picture
+    hog = make_adapter("hog")
+    small = replace(bench, frames={**bench.frames, "width": hog.min_size[0] - 1})
+    assert hog.cannot_match(hog.min_size[0] - 1, bench.frames["height"]) is not None
+    assert "hog" not in {m["describer"] for m in pair_matrices(small, reports="reports")}
