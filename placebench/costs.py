@@ -147,7 +147,7 @@ def measure_costs(bench, *, runs: dict[str, dict], views: int, out: str | Path) 
     views : views every job computes (its queries are query frames x views).
     """
     from placebench.features import FULL_WINDOW
-    from placebench.frametable import frame_count
+    from placebench.tiles import frame_count
 
     adapters = {}
     for name, run in sorted(runs.items()):

@@ -110,15 +110,6 @@ def write_frame_table(table: FrameTable, path: str | Path) -> None:
         pq.write_table(arrow, tmp, compression="zstd")
 
 
-def frame_count(path: str | Path) -> int:
-    """The number of frames of a frame table, from its Parquet footer (no pixels are read)."""
-    path = Path(path)
-    try:
-        return int(pq.read_metadata(path).num_rows)
-    except (OSError, pa.ArrowInvalid) as exc:
-        raise InputError(path, f"not a readable frame table ({exc})") from exc
-
-
 def read_frame_table(path: str | Path) -> FrameTable:
     """Read a frame table written by :func:`write_frame_table`."""
     path = Path(path)
