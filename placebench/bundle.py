@@ -152,7 +152,7 @@ def export_bundle(bench, *, metrics: str | Path, curves: str | Path, queries: st
     metrics, curves, queries : the benchmark's collected tables (Parquet).
     frames : traversal -> its frame table at the benchmark's rate (the sample frames).
     cases : (protocol, pair) -> the case folder (``db.parquet``, ``query.parquet``, ``gt.parquet``).
-    provenance : the report's provenance (:func:`placebench.workflow.make_report`).
+    provenance : the report's provenance (:func:`placebench.pipeline.make_report`).
     costs : the run's cost record (:func:`placebench.costs.measure_costs`); None: not measured.
     figures : ``route_map`` (a PNG or None), ``distance_matrices`` (``sequence``, ``adapter``,
         ``label``, ``path`` of each loop-closure picture) and ``pair_matrices`` (``protocol``,

@@ -12,6 +12,9 @@ Subcommands:
   (:mod:`placebench.exportviews`).
 - ``placebench export BENCHMARK.yaml -o BUNDLE`` and ``placebench publish BUNDLE... -o site/``:
   results bundles and the leaderboard site built from them (docs/site.md).
+- the workflow's other stages, one per rule (``embedded-dataset``, ``frames``, ``positions``,
+  ``case``, ``tile-plan``, ``tile``, ``adapter``, ``evaluate-case``, ``collect-metrics``,
+  ``report``, ``route-map``, ``loop-closure``, ``costs``: :mod:`placebench.stages`).
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from placebench.errors import AdapterError, InputError
+from placebench.stages import add_stage_commands, run_stage
 
 if TYPE_CHECKING:
     from placebench.adapters import Matcher, Matches
@@ -154,6 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_evaluate_parser(commands)
     add_export_views_parser(commands)
     add_site_commands(commands)
+    add_stage_commands(commands)
     return parser
 
 
@@ -297,6 +302,8 @@ def add_site_commands(commands) -> None:
     export.add_argument("--project", type=Path, default=Path("."), metavar="DIR",
                         help="the workflow's folder holding results/ and reports/ (default: .)")
     export.add_argument("--reports", default="reports", metavar="DIR", help="its reports folder (default: reports)")
+    export.add_argument("--data", type=Path, metavar="DIR",
+                        help="the dataset's folder: leave out the optional traversals absent there, as the workflow does")
     export.add_argument("-o", "--output", required=True, type=Path, metavar="BUNDLE", help="the bundle folder to write")
     publish = commands.add_parser(
         "publish", help="build the leaderboard site from results bundles",
@@ -308,10 +315,12 @@ def add_site_commands(commands) -> None:
 
 
 def run_export(args: argparse.Namespace) -> int:
-    from placebench.benchmark import load_benchmark
-    from placebench.workflow import export_run
+    from placebench.benchmark import load_benchmark, present_traversals
+    from placebench.pipeline import export_run
 
     bench = load_benchmark(args.definition)
+    if args.data is not None:
+        bench = present_traversals(bench, args.data)[0]
     export_run(bench, project=args.project, reports=args.reports, out=args.output)
     print(f"{PROG} export: bundle of {bench.name!r} written to {args.output}")
     return 0
@@ -488,6 +497,8 @@ def main(argv: list[str] | None = None) -> int:
             return run_export_views(args)
         if args.command in ("export", "publish"):
             return (run_export if args.command == "export" else run_publish)(args)
+        if hasattr(args, "stage"):
+            return run_stage(args)
     except (InputError, AdapterError) as exc:
         print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
         return 1

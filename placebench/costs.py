@@ -13,7 +13,7 @@ jobs of the ranked protocol's pairs:
   every view);
 - ``peak_memory_mb``: the largest peak resident memory of any one of those jobs' processes, as
   Snakemake samples it (at the start, then every half second, later every 30 s; a match job's
-  process is the Snakemake job process that runs it, with its interpreter and libraries);
+  process is its ``placebench adapter`` command, with its interpreter and libraries);
 - ``descriptor_bytes``: bytes per frame of the features the describe jobs wrote (the query side's
   full window: rows x the dtype's size of one row), what the compare stage reads per frame.
 

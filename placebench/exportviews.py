@@ -30,7 +30,7 @@ from placebench.views import VIEWS, apply_view
 def _case_tables(bench: Benchmark, case, *, data_dir: Path, work: Path):
     from placebench.frametable import read_frame_table
     from placebench.pipeline import build_case, extract_traversal
-    from placebench.workflow import traversal_positions
+    from placebench.pipeline import traversal_positions
 
     frames, positions = {}, {}
     for traversal in dict.fromkeys((case.db_traversal, case.query_traversal)):

@@ -584,10 +584,18 @@ def _interval_note(settings: BootstrapSettings) -> str:
             "resampled on its own (docs/metrics.md).")
 
 
+#: Folders of a report's outputs whose number depends on the benchmark: one figure per experiment,
+#: one table per alternate-frame protocol (each named after it).
+EXPERIMENT_FIGURES = "experiments"
+PROTOCOL_TABLES = "protocols"
+
+
 def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame, *, provenance: dict,
                   out_dir: str | Path, loops: pd.DataFrame | None = None,
                   extra_sections: list[Section] | None = None, queries: pd.DataFrame | None = None) -> None:
-    """Write ``report.md``, ``report.html``, the tables (CSV and Parquet) and figures into ``out_dir``.
+    """Write ``report.md``, ``report.html``, the tables (CSV and Parquet) and figures into ``out_dir`` (the
+    figures of the experiments in its folder :data:`EXPERIMENT_FIGURES`, the tables of alternate-frame
+    protocols in :data:`PROTOCOL_TABLES`; ``comparisons.csv`` with ``queries``).
 
     With ``queries`` (the per-query outcomes) the figures get bootstrap intervals and the leaderboard
     paired tests, with the benchmark's ``statistics`` settings.
@@ -595,6 +603,8 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
     from placebench.pipeline import write_table
 
     out_dir = Path(out_dir)
+    for folder in (EXPERIMENT_FIGURES, PROTOCOL_TABLES):
+        (out_dir / folder).mkdir(parents=True, exist_ok=True)
     protocol = bench.ranked_protocol()
     settings = BootstrapSettings(**bench.statistics)
     intervals = Intervals(queries, settings=settings) if queries is not None else None
@@ -604,9 +614,10 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
     crops = crop_shift_table(metrics, protocol=protocol)
     ranked_pairs = sorted(metrics[metrics["protocol"] == protocol]["pair"].unique())
     comparisons = None
-    if intervals is not None and not board.empty:
+    if intervals is not None:
         comparisons = paired_comparisons(board, intervals, protocol=protocol, pairs=ranked_pairs)
-        board = _with_next_rank(board, comparisons)
+        if not board.empty:
+            board = _with_next_rank(board, comparisons)
     views_note = ("Viewpoint test: both sides cropped to 48x32 (database columns 8..55, 0-based), the query's crop "
                   "shifted right by 0, 1, 2, 4 and 6 pixels.")
     interval_note = _interval_note(settings) if intervals is not None else ""
@@ -623,7 +634,7 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
             f"crop result is not ranked. {interval_note}"
             + (f" 'differs from next': whether the adapter's AUC-PR differs from the next-ranked one's at "
                f"{settings.alpha:.0%} (paired bootstrap, Holm's correction over every pair of adapters; "
-               "see Paired comparisons)." if comparisons is not None else "")
+               "see Paired comparisons)." if comparisons is not None and not board.empty else "")
             + (f"\n\n{_truth_note(metrics, protocol=protocol)}" if _truth_note(metrics, protocol=protocol) else ""),
             table=_display(board) if not board.empty else board,
         ),
@@ -676,7 +687,7 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
                                     f"{bench.title}; one curve per adapter."))
     for name, spec in bench.experiments.items():
         adapters = [output_name(a) for a in spec["adapters"]]
-        figure = f"experiment-{name}.png"
+        figure = f"{EXPERIMENT_FIGURES}/{name}.png"
         _pr_figure(curves, protocol=protocol, path=out_dir / figure, adapters=adapters,
                    title=f"{bench.name}: {spec['title']}")
         section = Section(
@@ -710,7 +721,7 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
             sections.append(Section(f"Protocol {name}: percentage correct per offset",
                                     f"{_protocol_text(bench, name)} {interval_note}",
                                     table=_display(table, percent=True)))
-            write_table(table, out_dir / f"{name}.parquet")
+            write_table(table, out_dir / PROTOCOL_TABLES / f"{name}.parquet")
         else:
             rows = metrics[(metrics["protocol"] == name) & (metrics["view"] == FULL)]
             columns = [c for c in ("pair", "label", *MAIN_METRICS, "extended_precision") if c in rows.columns]

@@ -28,6 +28,7 @@ import dataclasses
 import functools
 import math
 import threading
+from concurrent.futures import ProcessPoolExecutor
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -1431,19 +1432,36 @@ def recommended_radius_m(traversals: list[Traversal]) -> float:
     return float(5.0 * math.ceil((widest / 2.0 + 3.0 * math.sqrt(2.0) * GPS_SIGMA_M) / 5.0))
 
 
+def _write_condition(condition: str, *, seed: int, duration_s: float | None, out_dir: Path) -> tuple[int, pd.DataFrame]:
+    """Render one condition's video and GPS log into ``out_dir``: (frames written, the log)."""
+    traversal = render_traversal(condition, seed=seed, duration_s=duration_s)
+    frames = write_video(traversal, out_dir / f"{condition}.mp4")
+    log = gps_log(traversal)
+    write_text(gps_csv_text(log), out_dir / f"{condition}.gps.csv")
+    return frames, log
+
+
 def generate_embedded_dataset(out_dir: str | Path, *, seed: int = DEFAULT_SEED,
-                              duration_s: float | None = None) -> dict[str, Any]:
+                              duration_s: float | None = None, workers: int = 1) -> dict[str, Any]:
     """Write the embedded dataset to ``out_dir``; return its card (also ``dataset.json``).
 
     For each condition: ``{condition}.mp4`` (H.264, 25 fps, 320x180) and
     ``{condition}.gps.csv`` (NRK format, 1 Hz). ``dataset.json`` is written last; every file is
     written atomically, so an interrupted run leaves no partial file. ``duration_s`` shortens
     every traversal to its first seconds (for quick tests); by default each runs the full route.
+    ``workers`` processes render the conditions side by side; each condition's files are the same
+    whatever their number (every random choice is seeded per condition, the encoder is bit-exact).
     """
     out_dir = Path(out_dir)
     card_path = out_dir / "dataset.json"
     card_path.unlink(missing_ok=True)  # until the new card is written, the folder is not a dataset
     traversals = [render_traversal(condition, seed=seed, duration_s=duration_s) for condition in CONDITIONS]
+    write = functools.partial(_write_condition, seed=seed, duration_s=duration_s, out_dir=out_dir)
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=min(workers, len(CONDITIONS))) as pool:
+            written = dict(zip(CONDITIONS, pool.map(write, CONDITIONS)))
+    else:
+        written = {condition: write(condition) for condition in CONDITIONS}
     route = traversals[0].world.route
     card: dict[str, Any] = {
         "name": "placebench-embedded",
@@ -1473,9 +1491,7 @@ def generate_embedded_dataset(out_dir: str | Path, *, seed: int = DEFAULT_SEED,
     }
     for traversal in traversals:
         name = traversal.condition
-        frames = write_video(traversal, out_dir / f"{name}.mp4")
-        log = gps_log(traversal)
-        write_text(gps_csv_text(log), out_dir / f"{name}.gps.csv")
+        frames, log = written[name]
         clock = pd.Series(log["tid"]).map(_tid_seconds).to_numpy()
         gaps = np.diff(clock)
         card["traversals"][name] = {

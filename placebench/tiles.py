@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import partial
@@ -38,7 +37,7 @@ from placebench.atomic import atomic_path, write_json
 from placebench.errors import InputError
 from placebench.seqslam.search import SequenceParams
 from placebench.validation import (
-    AdapterError, check_distance_matrix, check_features, check_reproducible, guard, read_only,
+    check_distance_matrix, check_features, check_reproducible, guard, read_only,
 )
 from placebench.views import apply_view
 
@@ -462,47 +461,3 @@ def run_tile(adapter_spec: str, *, plan: str | Path, features: str | Path, width
     tile = compare_tile(adapter, feature_blocks(found, plan=tile_plan, row=row, col=col), plan=tile_plan, row=row,
                         col=col, label=adapter_spec, case=case)
     write_tile(tile, out)
-
-
-# -- command line (the tile jobs: a shell job starts faster than a Snakemake run: job) -------------------
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m placebench.tiles plan DB QUERY --size N --out PLAN`` writes a case's tile plan;
-    ``python -m placebench.tiles tile ADAPTER PLAN --features DIR --width W --row R --col C --out TILE``
-    one tile (every view) from the case's features."""
-    import argparse
-
-    from placebench.views import VIEWS
-
-    parser = argparse.ArgumentParser(prog="python -m placebench.tiles")
-    commands = parser.add_subparsers(dest="command", required=True)
-    plan = commands.add_parser("plan", help="write the tile plan of a case")
-    plan.add_argument("db")
-    plan.add_argument("query")
-    plan.add_argument("--size", type=int, required=True)
-    plan.add_argument("--out", required=True)
-    tile = commands.add_parser("tile", help="compute one tile of a case for every view from its features")
-    tile.add_argument("adapter")
-    tile.add_argument("plan")
-    tile.add_argument("--features", required=True, help="the case's features folder")
-    tile.add_argument("--width", type=int, required=True, help="the width of the case's frames")
-    tile.add_argument("--row", type=int, required=True)
-    tile.add_argument("--col", type=int, required=True)
-    tile.add_argument("--out", required=True)
-    tile.add_argument("--case", help="the case's name, for error messages")
-    args = parser.parse_args(argv)
-    try:
-        if args.command == "plan":
-            write_tile_plan(args.db, args.query, size=args.size, out=args.out)
-        else:
-            run_tile(args.adapter, plan=args.plan, features=args.features, width=args.width, row=args.row,
-                     col=args.col, views=VIEWS, out=args.out, case=args.case)
-    except (InputError, AdapterError) as exc:
-        print(f"placebench tiles {args.command}: error: {exc}", file=sys.stderr)
-        return 1
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -21,7 +21,7 @@ def shared_dir() -> Path:
 def embedded_mini_dataset(tmp_path_factory) -> Path:
     """The embedded dataset (seed 7) cut to 30 s per traversal, generated once per session; the
     tile and SLURM tests copy it into their projects."""
-    from placebench.workflow import generate_embedded
+    from placebench.pipeline import generate_embedded
 
     folder = tmp_path_factory.mktemp("embedded-mini") / "embedded"
     generate_embedded(folder, seed=7, duration_s=30)

@@ -13,9 +13,11 @@ rule adapter:
     output:
         expand("results/matches/{{benchmark}}/{{protocol}}/{{pair}}/{{adapter}}/{view}.parquet", view=VIEWS),
     params:
+        cli=PLACEBENCH,
         spec=adapter_spec,
         case=case_name,
-        features=adapter_features_dir,
+        views=adapter_view_options,
+        inputs=adapter_input_options,
     threads: 2
     resources:
         mem_mb=4000,
@@ -24,6 +26,5 @@ rule adapter:
         "logs/matches/{benchmark}/{protocol}/{pair}/{adapter}.log",
     benchmark:
         "logs/benchmarks/matches/{benchmark}/{protocol}/{pair}/{adapter}.tsv"
-    run:
-        run_adapter(params.spec, db=input.db, query=input.query, views=dict(zip(VIEWS, output)),
-                    plan=input.get("plan"), tiles=input.get("tiles"), features=params.features, case=params.case)
+    shell:
+        "{params.cli} adapter {params.spec:q} {params.inputs} {params.views} --case {params.case:q} > {log:q} 2>&1"

@@ -1,6 +1,10 @@
-# Configuration, benchmark definitions and the helper functions the rules use.
+# Configuration, benchmark definitions and the helper functions the rules use. Every rule runs one
+# stage of the placebench command line (placebench.stages), given to it as params.cli.
+import json
 import re
+import shlex
 import sys
+from functools import cache
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -8,19 +12,18 @@ from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
 from placebench.benchmark import load_benchmark, present_traversals, rate_token
+from placebench.features import describer_name, describer_spec, feature_file, side_windows
 from placebench.pairmatrix import pair_matrices
-from placebench.registry import display_label, output_name
-from placebench.pipeline import build_case, evaluate, extract_traversal, loop_closure, run_adapter
+from placebench.pipeline import dataset_available
+from placebench.registry import display_label, make_adapter, output_name
+from placebench.tiles import is_tiled, read_tile_plan, tile_files
 from placebench.views import VIEWS
-from placebench.workflow import (
-    adapter_label, collect_tables, dataset_available, draw_route_map, export_run, generate_embedded, make_report,
-    traversal_positions,
-)
-from placebench.costs import measure_costs
-from placebench.site import build_site
 
 
 validate(config, schema="../schemas/config.schema.yaml")
+
+# The placebench command line of this Python: shell jobs start faster than run: jobs.
+PLACEBENCH = f"{shlex.quote(sys.executable)} -m placebench.cli"
 
 EMBEDDED_DIR = config["data"].get("embedded") or "resources/embedded"
 REPORTS = config.get("reports", "reports")
@@ -70,6 +73,39 @@ wildcard_constraints:
 
 def data_dir(bench):
     return Path(config["data"][bench.dataset])
+
+
+def benchmark_arguments(wildcards):
+    """A stage's benchmark on its command line: the definition file and ``--data`` the dataset's folder."""
+    bench = BENCHMARKS[wildcards.benchmark]
+    return f"{shlex.quote(str(bench.source))} --data {shlex.quote(str(data_dir(bench)))}"
+
+
+def options(pairs):
+    """``[(option, value or list of values), ...]`` as command-line words, values quoted; a None
+    value or an empty list leaves its option out."""
+    words = []
+    for option, value in pairs:
+        values = [value] if isinstance(value, (str, int, float, Path)) else list(value or [])
+        if value is None or not values:
+            continue
+        words.extend([option, *(shlex.quote(str(v)) for v in values)])
+    return " ".join(words)
+
+
+def input_options(wildcards, input):
+    """Every named input of a job as an option: ``db_frames`` -> ``--db-frames PATH`` (a list: its paths)."""
+    return options((f"--{name.replace('_', '-')}", value) for name, value in input.items())
+
+
+def embedded_folder(wildcards, output):
+    return str(Path(output.card).parent)
+
+
+def embedded_options():
+    """The embedded dataset's generator options of the config: its seed and a shorter duration."""
+    embedded = config.get("embedded", {})
+    return options([("--seed", embedded.get("seed", 2013)), ("--duration-s", embedded.get("duration_s"))])
 
 
 def all_reports():
@@ -219,8 +255,7 @@ def case_runs(wildcards):
     bench = BENCHMARKS[wildcards.benchmark]
     base = f"results/matches/{bench.name}/{wildcards.protocol}/{wildcards.pair}"
     return [
-        {"adapter": output_name(spec), "label": adapter_label(spec), "view": view,
-         "path": f"{base}/{output_name(spec)}/{view}.parquet"}
+        {"spec": spec, "view": view, "path": f"{base}/{output_name(spec)}/{view}.parquet"}
         for spec in bench.adapters
         for view in VIEWS
     ]
@@ -230,8 +265,10 @@ def case_matches(wildcards):
     return [run["path"] for run in case_runs(wildcards)]
 
 
-def case_labels(wildcards):
-    return {"benchmark": wildcards.benchmark, "protocol": wildcards.protocol, "pair": wildcards.pair}
+def evaluate_options(wildcards, input):
+    """The evaluate-case stage's runs (``--run ADAPTER VIEW MATCHES`` each) and the soft ground truth."""
+    runs = " ".join(options([("--run", (run["spec"], run["view"], run["path"]))]) for run in case_runs(wildcards))
+    return f"{runs} {options([('--soft', input.get('soft'))])}".strip()
 
 
 def report_inputs(wildcards):
@@ -262,7 +299,27 @@ def route_logs(bench):
 
 
 def report_route_logs(wildcards):
-    return route_logs(BENCHMARKS[wildcards.benchmark])
+    return list(route_logs(BENCHMARKS[wildcards.benchmark]).values())
+
+
+def route_log_options(wildcards):
+    """The route map's logs as ``--log NAME=PATH`` options (the route-map stage)."""
+    return named_log_options(BENCHMARKS[wildcards.benchmark], option="--log")
+
+
+def named_log_options(bench, *, option):
+    return options((option, f"{name}={path}") for name, path in route_logs(bench).items())
+
+
+def report_options(wildcards, input):
+    """The report stage's lists of inputs and its route map (logs and counts table) where it has one."""
+    counts = next((f for f in input.route_map if f.endswith(".parquet")), None)
+    lists = [options([(f"--{name}", input.get(name))]) for name in ("frames", "loops")]
+    return " ".join([*lists, named_log_options(BENCHMARKS[wildcards.benchmark], option="--route-log"), options([("--route-counts", counts)])])
+
+
+def report_dir(wildcards):
+    return f"{REPORTS}/{wildcards.benchmark}"
 
 
 def loop_targets(bench):
@@ -298,3 +355,97 @@ def loop_inputs(wildcards):
 def loop_adapter_spec(wildcards):
     bench = BENCHMARKS[wildcards.benchmark]
     return {output_name(spec): spec for spec in bench.loop_closure["adapters"]}[wildcards.adapter]
+
+
+def cost_runs_json(wildcards):
+    return json.dumps(cost_runs(wildcards), sort_keys=True)
+
+
+# -- tiles, features and adapter runs (tiles.smk, adapters.smk) ---------------------------------------
+
+
+def case_dir(wildcards):
+    return f"results/cases/{wildcards.benchmark}/{wildcards.protocol}/{wildcards.pair}"
+
+
+@cache
+def adapter_is_tiled(spec):
+    return is_tiled(make_adapter(spec))
+
+
+def tile_plan_of(wildcards):
+    """The case's tile plan file (a checkpoint's output: asking for it waits for the checkpoint)."""
+    return checkpoints.tile_plan.get(
+        benchmark=wildcards.benchmark, protocol=wildcards.protocol, pair=wildcards.pair
+    ).output[0]
+
+
+def features_dir(wildcards):
+    return f"results/features/{wildcards.benchmark}/{wildcards.protocol}/{wildcards.pair}"
+
+
+def frame_width(wildcards):
+    return BENCHMARKS[wildcards.benchmark].frames["width"]
+
+
+def case_features(wildcards):
+    """The features folders (database side, query side) the adapter's tiles of a case read."""
+    describer = describer_name(adapter_spec(wildcards))
+    return [f"{features_dir(wildcards)}/{side}/{describer}" for side in ("db", "query")]
+
+
+def describe_outputs(wildcards):
+    """window -> features file of every window the views see of the side."""
+    bench = BENCHMARKS[wildcards.benchmark]
+    return {window: feature_file(features_dir(wildcards), side=wildcards.side, describer=wildcards.describer,
+                                 window=window)
+            for window in side_windows(wildcards.side, views=VIEWS, width=bench.frames["width"])}
+
+
+def describe_arguments(wildcards):
+    return " ".join(f"--window {window} --out {shlex.quote(out)}" for window, out in describe_outputs(wildcards).items())
+
+
+def describer_of(wildcards):
+    bench = BENCHMARKS[wildcards.benchmark]
+    specs = {describer_name(spec): describer_spec(spec) for spec in bench.adapters}
+    return specs[wildcards.describer]
+
+
+def adapter_inputs(wildcards):
+    """The case; for a tiled adapter also its tile plan and, when the case has more than one tile,
+    every tile, else the case's features (a case of one tile is computed by the match job itself)."""
+    inputs = {"db": f"{case_dir(wildcards)}/db.parquet", "query": f"{case_dir(wildcards)}/query.parquet"}
+    if not adapter_is_tiled(adapter_spec(wildcards)):
+        return inputs
+    inputs["plan"] = tile_plan_of(wildcards)
+    plan = read_tile_plan(inputs["plan"])
+    if len(plan.tiles) > 1:
+        tiles_dir = f"results/tiles/{wildcards.benchmark}/{wildcards.protocol}/{wildcards.pair}/{wildcards.adapter}"
+        inputs["tiles"] = list(tile_files(tiles_dir, plan).values())
+    else:
+        inputs["features"] = case_features(wildcards)
+    return inputs
+
+
+def adapter_features_dir(wildcards):
+    """The case's features folder where the match job computes its one tile from features, else None."""
+    if not adapter_is_tiled(adapter_spec(wildcards)):
+        return None
+    return features_dir(wildcards)
+
+
+def adapter_view_options(wildcards, output):
+    """``--view NAME --out MATCHES`` for every view of the adapter job, in the order of VIEWS."""
+    return " ".join(options([("--view", view), ("--out", path)]) for view, path in zip(VIEWS, output))
+
+
+def adapter_input_options(wildcards, input):
+    """The adapter job's case and, for a tiled adapter, its tile plan, its tiles (several) or else its
+    case's features folder (none before the tile plan's checkpoint has run)."""
+    return options([("--db", input.get("db")), ("--query", input.get("query")), ("--plan", input.get("plan")),
+                    ("--tile", input.get("tiles")), ("--features", adapter_features_dir(wildcards))])
+
+
+def site_dir(wildcards, output):
+    return str(Path(output[0]).parent)

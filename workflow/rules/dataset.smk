@@ -7,9 +7,10 @@ rule embedded_dataset:
         files=multiext(f"{EMBEDDED_DIR}/", "summer.mp4", "winter.mp4", "dusk.mp4",
                        "summer.gps.csv", "winter.gps.csv", "dusk.gps.csv"),
     params:
-        seed=config.get("embedded", {}).get("seed", 2013),
-        duration_s=config.get("embedded", {}).get("duration_s"),
-    threads: 1
+        cli=PLACEBENCH,
+        folder=embedded_folder,
+        options=embedded_options(),
+    threads: 2
     resources:
         mem_mb=2000,
         runtime=20,
@@ -17,5 +18,5 @@ rule embedded_dataset:
         "logs/embedded_dataset.log",
     benchmark:
         "logs/benchmarks/embedded_dataset.tsv"
-    run:
-        generate_embedded(EMBEDDED_DIR, seed=params.seed, duration_s=params.duration_s)
+    shell:
+        "{params.cli} embedded-dataset {params.folder:q} {params.options} --workers {threads} > {log:q} 2>&1"

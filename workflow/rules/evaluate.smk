@@ -9,17 +9,19 @@ rule evaluate:
         curves="results/metrics/{benchmark}/{protocol}/{pair}.curves.parquet",
         queries="results/metrics/{benchmark}/{protocol}/{pair}.queries.parquet",
     params:
-        runs=case_runs,
-        labels=case_labels,
+        cli=PLACEBENCH,
+        case=case_name,
+        runs=evaluate_options,
     threads: 1
     resources:
         mem_mb=1000,
         runtime=10,
     log:
         "logs/metrics/{benchmark}/{protocol}/{pair}.log",
-    run:
-        evaluate(input.gt, runs=params.runs, labels=params.labels, out_metrics=output.metrics,
-                 out_curves=output.curves, out_queries=output.queries, query=input.query, soft=input.get("soft"))
+    shell:
+        "{params.cli} evaluate-case {input.gt:q} --query {input.query:q} {params.runs} --case {params.case:q}"
+        " --out-metrics {output.metrics:q} --out-curves {output.curves:q} --out-queries {output.queries:q}"
+        " > {log:q} 2>&1"
 
 
 rule collect_metrics:
@@ -33,11 +35,16 @@ rule collect_metrics:
         curves="results/tables/{benchmark}/curves.parquet",
         curves_csv="results/tables/{benchmark}/curves.csv",
         queries="results/tables/{benchmark}/queries.parquet",
+    params:
+        cli=PLACEBENCH,
     threads: 1
     resources:
         mem_mb=1000,
         runtime=10,
     log:
         "logs/tables/{benchmark}.log",
-    run:
-        collect_tables(input.metrics, input.curves, input.queries, out=output)
+    shell:
+        "{params.cli} collect-metrics --metrics {input.metrics:q} --curves {input.curves:q}"
+        " --queries {input.queries:q} --out-metrics {output.metrics:q} --out-metrics-csv {output.metrics_csv:q}"
+        " --out-curves {output.curves:q} --out-curves-csv {output.curves_csv:q} --out-queries {output.queries:q}"
+        " > {log:q} 2>&1"

@@ -6,6 +6,9 @@ rule frames:
         traversal_source,
     output:
         "results/frames/{benchmark}/{traversal}/{rate}.parquet",
+    params:
+        cli=PLACEBENCH,
+        benchmark=benchmark_arguments,
     threads: 1
     resources:
         mem_mb=2000,
@@ -14,8 +17,6 @@ rule frames:
         "logs/frames/{benchmark}/{traversal}/{rate}.log",
     benchmark:
         "logs/benchmarks/frames/{benchmark}/{traversal}/{rate}.tsv"
-    run:
-        extract_traversal(
-            BENCHMARKS[wildcards.benchmark], wildcards.traversal, wildcards.rate,
-            data_dir=data_dir(BENCHMARKS[wildcards.benchmark]), out=output[0],
-        )
+    shell:
+        "{params.cli} frames {params.benchmark} --traversal {wildcards.traversal:q} --rate {wildcards.rate:q}"
+        " --out {output:q} > {log:q} 2>&1"

@@ -7,16 +7,15 @@ rule positions:
     output:
         "results/positions/{benchmark}/{traversal}/{rate}.parquet",
     params:
-        spec=traversal_spec,
-        max_gap_s=gps_max_gap,
+        cli=PLACEBENCH,
+        benchmark=benchmark_arguments,
+        inputs=input_options,
     threads: 1
     resources:
         mem_mb=1000,
         runtime=10,
     log:
         "logs/positions/{benchmark}/{traversal}/{rate}.log",
-    run:
-        traversal_positions(
-            wildcards.traversal, params.spec, frames=input.frames, gps=input.gps, card=input.get("card"),
-            max_gap_s=params.max_gap_s, out=output[0],
-        )
+    shell:
+        "{params.cli} positions {params.benchmark} --traversal {wildcards.traversal:q} {params.inputs}"
+        " --out {output:q} > {log:q} 2>&1"

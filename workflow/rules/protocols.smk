@@ -9,18 +9,17 @@ rule case:
         query="results/cases/{benchmark}/{protocol}/{pair}/query.parquet",
         gt="results/cases/{benchmark}/{protocol}/{pair}/gt.parquet",
         soft="results/cases/{benchmark}/{protocol}/{pair}/soft.parquet",
+    params:
+        cli=PLACEBENCH,
+        benchmark=benchmark_arguments,
+        inputs=input_options,
     threads: 1
     resources:
         mem_mb=2000,
         runtime=10,
     log:
         "logs/cases/{benchmark}/{protocol}/{pair}.log",
-    run:
-        build_case(
-            BENCHMARKS[wildcards.benchmark],
-            BENCHMARKS[wildcards.benchmark].case(wildcards.protocol, wildcards.pair),
-            db_frames=input.db_frames, query_frames=input.query_frames,
-            db_positions=input.get("db_positions"), query_positions=input.get("query_positions"),
-            gt_file=input.get("gt_file"), db_images=input.get("db_images"), query_images=input.get("query_images"),
-            out_db=output.db, out_query=output.query, out_gt=output.gt, out_soft=output.soft,
-        )
+    shell:
+        "{params.cli} case {params.benchmark} --protocol {wildcards.protocol:q} --pair {wildcards.pair:q}"
+        " {params.inputs} --out-db {output.db:q} --out-query {output.query:q} --out-gt {output.gt:q}"
+        " --out-soft {output.soft:q} > {log:q} 2>&1"

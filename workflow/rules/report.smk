@@ -7,22 +7,26 @@ rule report:
     output:
         md=f"{REPORTS}/{{benchmark}}/report.md",
         html=f"{REPORTS}/{{benchmark}}/report.html",
-        leaderboard=f"{REPORTS}/{{benchmark}}/leaderboard.csv",
-        crop_shift=f"{REPORTS}/{{benchmark}}/crop_shift.csv",
+        tables=multiext(f"{REPORTS}/{{benchmark}}/", "leaderboard.csv", "leaderboard.parquet", "crop_shift.csv",
+                        "crop_shift.parquet", "comparisons.csv"),
+        figures=multiext(f"{REPORTS}/{{benchmark}}/", "crop_shift.png", "pr.png"),
+        experiments=directory(f"{REPORTS}/{{benchmark}}/experiments"),
+        protocols=directory(f"{REPORTS}/{{benchmark}}/protocols"),
         provenance=f"{REPORTS}/{{benchmark}}/provenance.json",
     params:
-        route_logs=report_route_logs,
+        cli=PLACEBENCH,
+        benchmark=benchmark_arguments,
+        inputs=report_options,
+        folder=report_dir,
     threads: 1
     resources:
         mem_mb=2000,
         runtime=10,
     log:
         "logs/reports/{benchmark}.log",
-    run:
-        make_report(BENCHMARKS[wildcards.benchmark], metrics=input.metrics, curves=input.curves, queries=input.queries,
-                    frames=input.frames, loops=input.loops, route_logs=params.route_logs,
-                    route_counts=next((f for f in input.route_map if f.endswith(".parquet")), None),
-                    out_dir=Path(output.md).parent)
+    shell:
+        "{params.cli} report {params.benchmark} --metrics {input.metrics:q} --curves {input.curves:q}"
+        " --queries {input.queries:q} {params.inputs} --out-dir {params.folder:q} > {log:q} 2>&1"
 
 
 # The route map of a benchmark that has one: its GPS logs overlaid, and each log's defects counted.
@@ -30,20 +34,23 @@ rule report:
 
 rule route_map:
     input:
-        logs=lambda wildcards: list(report_route_logs(wildcards).values()),
+        logs=report_route_logs,
     output:
         figure=f"{REPORTS}/{{benchmark}}/route_map.png",
         counts=f"{REPORTS}/{{benchmark}}/route_map.parquet",
     params:
-        logs=report_route_logs,
+        cli=PLACEBENCH,
+        benchmark=benchmark_arguments,
+        logs=route_log_options,
     threads: 1
     resources:
         mem_mb=2000,
         runtime=10,
     log:
         "logs/reports/{benchmark}.route_map.log",
-    run:
-        draw_route_map(BENCHMARKS[wildcards.benchmark], params.logs, out_figure=output.figure, out_counts=output.counts)
+    shell:
+        "{params.cli} route-map {params.benchmark} {params.logs} --out-figure {output.figure:q}"
+        " --out-counts {output.counts:q} > {log:q} 2>&1"
 
 
 # The distance matrix of each case of the ranked protocol, per algorithm with a describe stage,
@@ -56,7 +63,7 @@ rule pair_matrix:
     output:
         f"{REPORTS}/{{benchmark}}/matrices/{{protocol}}/{{pair}}/{{describer}}.png",
     params:
-        cli=PLACEBENCH_CLI,
+        cli=PLACEBENCH,
         spec=describer_of,
         title=pair_matrix_title,
     threads: 1
@@ -79,14 +86,20 @@ rule costs:
         cost_inputs,
     output:
         "results/costs/{benchmark}.json",
+    params:
+        cli=PLACEBENCH,
+        benchmark=benchmark_arguments,
+        runs=cost_runs_json,
+        views=len(VIEWS),
     threads: 1
     resources:
         mem_mb=1000,
         runtime=10,
     log:
         "logs/costs/{benchmark}.log",
-    run:
-        measure_costs(BENCHMARKS[wildcards.benchmark], runs=cost_runs(wildcards), views=len(VIEWS), out=output[0])
+    shell:
+        "{params.cli} costs {params.benchmark} --runs {params.runs:q} --views {params.views} --out {output:q}"
+        " > {log:q} 2>&1"
 
 
 # The results bundle of each benchmark and the site built from all of them (docs/site.md).
@@ -97,14 +110,18 @@ rule bundle:
         unpack(bundle_inputs),
     output:
         directory("results/bundles/{benchmark}"),
+    params:
+        cli=PLACEBENCH,
+        benchmark=benchmark_arguments,
+        reports=REPORTS,
     threads: 1
     resources:
         mem_mb=2000,
         runtime=10,
     log:
         "logs/bundles/{benchmark}.log",
-    run:
-        export_run(BENCHMARKS[wildcards.benchmark], reports=REPORTS, out=output[0])
+    shell:
+        "{params.cli} export {params.benchmark} --reports {params.reports:q} --output {output:q} > {log:q} 2>&1"
 
 
 rule site:
@@ -112,11 +129,14 @@ rule site:
         bundles=expand("results/bundles/{benchmark}", benchmark=sorted(BENCHMARKS)),
     output:
         "site/index.html",
+    params:
+        cli=PLACEBENCH,
+        folder=site_dir,
     threads: 1
     resources:
         mem_mb=2000,
         runtime=10,
     log:
         "logs/site.log",
-    run:
-        build_site(input.bundles, Path(output[0]).parent)
+    shell:
+        "{params.cli} publish {input.bundles:q} --output {params.folder:q} > {log:q} 2>&1"
