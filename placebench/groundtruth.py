@@ -32,7 +32,6 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
-from scipy.spatial import cKDTree
 
 from placebench.atomic import atomic_path
 from placebench.errors import InputError
@@ -199,6 +198,8 @@ def by_position(db_xy: np.ndarray, query_xy: np.ndarray, *, radius_m: float) -> 
     pairs_q: list[np.ndarray] = []
     pairs_d: list[np.ndarray] = []
     if db_rows.size and query_rows.size:
+        from scipy.spatial import cKDTree  # only here: the import is slow
+
         tree = cKDTree(db[db_rows])
         # the tree finds candidates with a little slack; the stated rule (np.hypot <= radius_m)
         # then decides, so that a pair exactly on the boundary is always in

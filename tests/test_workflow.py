@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -11,7 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from workflow_helpers import TINY_BENCHMARK, make_project, snakemake, snakemake_command
+from workflow_helpers import REPO, TINY_BENCHMARK, make_project, snakemake, snakemake_command
 
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory) -> Path:
@@ -55,6 +56,29 @@ def test_report_ranks_adapters_with_real_numbers(tiny_run):
     assert f"{unknown} of {unknown + known} over the pairs, left out of every metric" in report
     html = (tiny_run / "reports/tiny/report.html").read_text()
     assert "<table" in html and "crop_shift.png" in html
+
+
+def declared_folders() -> re.Pattern:
+    """Every ``directory()`` output of the workflow's rules, as one pattern of the paths under them."""
+    texts = [path.read_text() for path in (REPO / "workflow" / "rules").glob("*.smk")]
+    folders = [folder.replace("{REPORTS}", "reports").replace("{{", "{").replace("}}", "}")
+               for text in texts for folder in re.findall(r'directory\(f?"([^"]+)"\)', text)]
+    assert folders
+    patterns = [re.sub(r"\\\{\w+\\\}", "[^/]+", re.escape(folder)) for folder in folders]
+    return re.compile("|".join(f"(?:{p})/" for p in patterns))
+
+
+def test_every_file_the_workflow_writes_is_an_output_of_a_rule(tiny_run):
+    result = snakemake(tiny_run, "--list-untracked")
+    assert result.returncode == 0, result.stderr[-4000:]
+    written = [line.strip() for line in (result.stdout + result.stderr).splitlines()
+               if line.startswith(("results/", "reports/", "site/", "resources/"))]
+    inside = declared_folders()
+    undeclared = [path for path in written if not inside.match(path)]
+    assert undeclared == []
+    # what the report writes by benchmark: a figure per experiment, a table per alternate-frame protocol
+    assert (tiny_run / "reports/tiny/protocols/alternate.parquet").is_file()
+    assert "reports/tiny/protocols/alternate.parquet" in written
 
 
 def test_rerun_does_nothing(tiny_run):
