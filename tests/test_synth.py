@@ -73,6 +73,15 @@ def test_two_generations_are_byte_identical(dataset: Path, tmp_path: Path) -> No
         assert (dataset / name).read_bytes() == (again / name).read_bytes(), name
 
 
+def test_conditions_rendered_side_by_side_give_the_same_files(dataset: Path, tmp_path: Path) -> None:
+    parallel = tmp_path / "parallel"
+    synth.generate_embedded_dataset(parallel, seed=synth.DEFAULT_SEED, duration_s=SHORT_S, workers=2)
+    names = sorted(p.name for p in dataset.iterdir())
+    assert names == sorted(p.name for p in parallel.iterdir())
+    for name in names:
+        assert (dataset / name).read_bytes() == (parallel / name).read_bytes(), name
+
+
 def test_the_seed_changes_the_data(dataset: Path, tmp_path: Path) -> None:
     other = tmp_path / "other"
     synth.generate_embedded_dataset(other, seed=7, duration_s=SHORT_S)
