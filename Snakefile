@@ -21,4 +21,4 @@ include: "workflow/rules/report.smk"
 rule all:
     input:
         all_reports(),
-        "site/index.html",
+        "site",

@@ -315,7 +315,8 @@ def report_options(wildcards, input):
     """The report stage's lists of inputs and its route map (logs and counts table) where it has one."""
     counts = next((f for f in input.route_map if f.endswith(".parquet")), None)
     lists = [options([(f"--{name}", input.get(name))]) for name in ("frames", "loops")]
-    return " ".join([*lists, named_log_options(BENCHMARKS[wildcards.benchmark], option="--route-log"), options([("--route-counts", counts)])])
+    logs = named_log_options(BENCHMARKS[wildcards.benchmark], option="--route-log")
+    return " ".join([*lists, logs, options([("--route-counts", counts)])])
 
 
 def report_dir(wildcards):
@@ -445,7 +446,3 @@ def adapter_input_options(wildcards, input):
     case's features folder (none before the tile plan's checkpoint has run)."""
     return options([("--db", input.get("db")), ("--query", input.get("query")), ("--plan", input.get("plan")),
                     ("--tile", input.get("tiles")), ("--features", adapter_features_dir(wildcards))])
-
-
-def site_dir(wildcards, output):
-    return str(Path(output[0]).parent)

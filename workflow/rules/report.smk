@@ -128,10 +128,9 @@ rule site:
     input:
         bundles=expand("results/bundles/{benchmark}", benchmark=sorted(BENCHMARKS)),
     output:
-        "site/index.html",
+        directory("site"),
     params:
         cli=PLACEBENCH,
-        folder=site_dir,
     threads: 1
     resources:
         mem_mb=2000,
@@ -139,4 +138,4 @@ rule site:
     log:
         "logs/site.log",
     shell:
-        "{params.cli} publish {input.bundles:q} --output {params.folder:q} > {log:q} 2>&1"
+        "{params.cli} publish {input.bundles:q} --output {output:q} > {log:q} 2>&1"
