@@ -232,7 +232,8 @@ def _adapter(commands) -> None:
     parser.add_argument("-o", "--out", action="append", required=True, type=Path, metavar="PARQUET",
                         help="matches file of the view in the same position")
     parser.add_argument("--plan", type=Path, help="the case's tile plan (a tiled adapter)")
-    parser.add_argument("--tile", action="append", default=[], type=Path, help="a tile file; repeatable")
+    parser.add_argument("--tile", nargs="+", action="extend", default=[], type=Path,
+                        help="the case's tile files, in the plan's order")
     parser.add_argument("--features", type=Path, help="the case's features folder (a case of one tile)")
     parser.add_argument("--case", help="the case's name, for error messages")
 
