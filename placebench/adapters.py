@@ -10,9 +10,12 @@ Two kinds exist:
   (``match(db, query)``): for methods that fit none of the stages below.
 - :class:`DescriptorAdapter` declares its stages, which placebench runs (and tiles) itself:
 
-  - *fit* (optional, :attr:`~DescriptorAdapter.fits`): learn from training images first;
+  - *fit* (optional, :attr:`~DescriptorAdapter.fits`): learn from training images first (the
+    benchmark definition's ``training`` traversals, never a traversal a case queries); the fit
+    job saves what was learned (:meth:`~DescriptorAdapter.fitted_model`) and every describe job
+    loads it (:meth:`~DescriptorAdapter.load_model`);
   - *describe*: images -> features, one row per image, each row depending on its image alone
-    (computed once per traversal side and view, and cached);
+    (computed once per traversal, frame rate and column window, and cached);
   - *compare*: a block of database features against a block of query features -> distances;
   - *search*: :class:`NearestSearch` (the nearest database image of each query) or
     :class:`SequenceSearch` (OpenSeqSLAM's contrast enhancement and sequence search).
@@ -168,12 +171,22 @@ class DescriptorAdapter(Matcher):
 
     def fit(self, training_images: np.ndarray) -> None:
         """Learn from training images (never the evaluated query images) before describing.
+        What is learned is used by :meth:`describe` only: :meth:`compare` sees features alone.
 
         Parameters
         ----------
         training_images : ndarray of uint8, shape (N, H, W)
         """
         raise NotImplementedError(f"{type(self).__name__} declares fits = True but does not implement fit()")
+
+    def fitted_model(self) -> dict[str, np.ndarray]:
+        """What :meth:`fit` learned, as named numeric arrays (names of letters, digits, ``_`` and
+        ``-``), for the fit job to save; :meth:`load_model` of a new instance restores it."""
+        raise NotImplementedError(f"{type(self).__name__} declares fits = True but does not implement fitted_model()")
+
+    def load_model(self, model: dict[str, np.ndarray]) -> None:
+        """Use the arrays :meth:`fitted_model` gave (read-only) as if :meth:`fit` had run."""
+        raise NotImplementedError(f"{type(self).__name__} declares fits = True but does not implement load_model()")
 
     @abc.abstractmethod
     def describe(self, images: np.ndarray) -> np.ndarray:

@@ -65,6 +65,8 @@ class Benchmark:
     route_map: dict[str, Any] | None = None
     statistics: dict[str, Any] = dataclasses.field(default_factory=dict)
     """Settings of the bootstrap intervals and paired tests (:class:`placebench.stats.BootstrapSettings`)."""
+    training: dict[str, Any] | None = None
+    """The training data of the adapters that declare a fit stage: ``name``, ``traversals``, ``rate``."""
 
     @property
     def has_soft_truth(self) -> bool:
@@ -241,9 +243,41 @@ def load_benchmark(path: str | Path) -> Benchmark:
         loop_closure=({"exclusion_frames": 30, **raw["loop_closure"]} if "loop_closure" in raw else None),
         route_map=raw.get("route_map"),
         statistics=raw.get("statistics", {}),
+        training=_training(raw.get("training"), fps=frames["fps"]),
     )
     _check_references(bench)
+    _check_training(bench)
     return bench
+
+
+def _training(spec: dict | None, *, fps) -> dict | None:
+    if spec is None:
+        return None
+    return {"name": spec.get("name", "+".join(spec["traversals"])), "traversals": list(spec["traversals"]),
+            "rate": rate_token(spec.get("fps", fps))}
+
+
+def _check_training(bench: Benchmark) -> None:
+    """Training traversals exist and are never a traversal a case queries; an adapter that fits
+    has training data."""
+    from placebench.registry import inner_spec
+
+    path, training = bench.source, bench.training
+    fitting = [spec for spec in bench.adapters if getattr(make_adapter(inner_spec(spec) or spec), "fits", False)]
+    if fitting and training is None:
+        raise InputError(path, f"adapter(s) {', '.join(fitting)} must be fitted before they describe, and the "
+                               "definition names no training data (training: {traversals: [...]})")
+    if training is None:
+        return
+    for traversal in training["traversals"]:
+        if traversal not in bench.traversals:
+            raise InputError(path, f"training names unknown traversal {traversal!r}; defined: "
+                                   f"{', '.join(bench.traversals)}")
+        queried = [f"{case.protocol}/{case.pair}" for case in bench.cases() if case.query_traversal == traversal]
+        if queried:
+            raise InputError(path, f"training traversal {traversal!r} is the query traversal of case(s) "
+                                   f"{', '.join(queried)}: an adapter must never learn from the queries it is "
+                                   "evaluated on")
 
 
 def _check_views(bench: Benchmark) -> None:

@@ -6,8 +6,10 @@ Subcommands:
   database with any registered algorithm and write ``query_index,matched_db_index,score``.
 - ``placebench evaluate DB_DIR QUERY_DIR --ground-truth FILE --adapters sad,hog -o report/``: the
   workflow's full report of one pair of folders (:mod:`placebench.quick`).
-- ``placebench describe ADAPTER FRAMES --window xL-R -o features.npy ...``: an adapter's features
-  of a frame table through column windows (the workflow's describe job, :mod:`placebench.features`).
+- ``placebench describe ADAPTER FRAMES -o DIR --side SIDE.parquet full,x8-56 ...``: an adapter's
+  features of a traversal's frames through column windows (the workflow's describe job,
+  :mod:`placebench.features`); ``placebench fit ADAPTER TRAINING... -o DIR``: its fit on training
+  frames (the fit job, :mod:`placebench.fit`).
 - ``placebench export-views BENCHMARK --data DIR -o views/``: every case's and view's images
   (:mod:`placebench.exportviews`).
 - ``placebench export BENCHMARK.yaml -o BUNDLE`` and ``placebench publish BUNDLE... -o site/``:
@@ -150,6 +152,7 @@ def build_parser() -> argparse.ArgumentParser:
     convert.add_argument("--n-db", required=True, type=int, metavar="N", help="number of database (reference) images")
     convert.add_argument("--n-query", required=True, type=int, metavar="M", help="number of query images")
     add_describe_parser(commands)
+    add_fit_parser(commands)
     add_pair_matrix_parser(commands)
     add_evaluate_parser(commands)
     add_export_views_parser(commands)
@@ -160,31 +163,58 @@ def build_parser() -> argparse.ArgumentParser:
 def add_describe_parser(commands) -> None:
     describe = commands.add_parser(
         "describe",
-        help="write an adapter's features of a frame table through a column window (the workflow's describe job)",
+        help="write an adapter's features of a traversal's frames through column windows (the workflow's describe job)",
         description=(
-            "Describe every frame of FRAMES (a frame table) seen through each column window with the describe "
-            "stage of ADAPTER, and write the features to FEATURES.npy (row i for frame i) with their provenance "
-            "in FEATURES.json, both atomically. A window the adapter cannot match is written with no rows and "
-            "the reason in its provenance."
+            "Describe the frames of FRAMES (a traversal's frame table) seen through column windows with the "
+            "describe stage of ADAPTER: each --window over every frame, each --side's windows over the frames "
+            "that case side holds (its frame table, a selection of FRAMES' rows), every window once. Writes "
+            "DIR/WINDOW.npy (the features), DIR/WINDOW.frames.npy (the frame index of each row) and "
+            "DIR/WINDOW.json (their provenance), atomically. A window the adapter cannot match is written with "
+            "no rows and the reason in its provenance."
         ),
     )
     describe.add_argument("adapter", metavar="ADAPTER", help="a variant that declares a describe stage, e.g. hog")
-    describe.add_argument("frames", metavar="FRAMES", type=Path, help="frame table (Parquet) of one case side")
-    describe.add_argument("--window", action="append", required=True, metavar="WINDOW",
-                          help="columns to keep: full or xL-R for columns L..R-1 (0-based); repeatable, one "
-                               "--out per --window, in the same order")
-    describe.add_argument("-o", "--out", action="append", required=True, type=Path, metavar="FEATURES.npy",
-                          help="features file of the window in the same position")
+    describe.add_argument("frames", metavar="FRAMES", type=Path, help="frame table (Parquet) of one traversal")
+    describe.add_argument("-o", "--out", required=True, type=Path, metavar="DIR", help="folder of the features")
+    describe.add_argument("--window", action="append", default=[], metavar="WINDOW",
+                          help="columns to keep over every frame: full or xL-R for columns L..R-1 (0-based); repeatable")
+    describe.add_argument("--side", action="append", nargs=2, default=[], metavar=("SIDE", "WINDOWS"),
+                          help="a case side's frame table and the comma-separated windows it sees; repeatable")
+    describe.add_argument("--model", type=Path, metavar="MODEL_DIR",
+                          help="the model the adapter's fit job wrote (for an adapter that declares a fit stage)")
 
 
 def run_describe(args: argparse.Namespace) -> int:
     from placebench.features import describe_frames
 
-    if len(args.window) != len(args.out) or len(set(args.window)) != len(args.window):
-        raise CommandError(f"give one --out per --window, each window once (got {len(args.window)} windows, "
-                           f"{len(args.out)} outputs)")
-    describe_frames(args.adapter, args.frames, outputs=dict(zip(args.window, args.out)))
-    print(f"{PROG} describe: features of {args.frames} ({', '.join(args.window)}) written")
+    sides = [(Path(side), [w for w in windows.split(",") if w]) for side, windows in args.side]
+    if not args.window and not sides:
+        raise CommandError("give at least one --window or --side")
+    describe_frames(args.adapter, args.frames, out=args.out, windows=args.window, sides=sides, model=args.model)
+    print(f"{PROG} describe: features of {args.frames} written to {args.out}")
+    return 0
+
+
+def add_fit_parser(commands) -> None:
+    fit = commands.add_parser(
+        "fit",
+        help="fit an adapter on training frames and write its model (the workflow's fit job)",
+        description=(
+            "Run the fit stage of ADAPTER on the frames of the TRAINING frame tables (in that order) and write "
+            "what it learned into DIR: one NAME.npy per array and model.json, its provenance (the training "
+            "frames and their SHA-256), atomically."
+        ),
+    )
+    fit.add_argument("adapter", metavar="ADAPTER", help="a variant that declares a fit stage")
+    fit.add_argument("training", metavar="TRAINING", type=Path, nargs="+", help="frame tables of the training data")
+    fit.add_argument("-o", "--out", required=True, type=Path, metavar="DIR", help="folder of the model")
+
+
+def run_fit(args: argparse.Namespace) -> int:
+    from placebench.fit import fit_adapter
+
+    fit_adapter(args.adapter, args.training, out=args.out)
+    print(f"{PROG} fit: model of {args.adapter} written to {args.out}")
     return 0
 
 
@@ -194,14 +224,19 @@ def add_pair_matrix_parser(commands) -> None:
         help="draw the distance matrix of a case from its features (the workflow's pair_matrix job)",
         description=(
             "Compare every database frame with every query frame by the compare stage of ADAPTER, from the "
-            "full-image features its describe job wrote (DB_FEATURES/full.npy, QUERY_FEATURES/full.npy), "
+            "full-image features its describe jobs wrote of the case's traversals (DB_FEATURES/full.npy, "
+            "QUERY_FEATURES/full.npy; the rows of the frames of the case sides DB and QUERY), "
             "mean-pooled to at most 400 x 400 cells, with the ground truth's reference match of each query "
             "drawn over it; write the picture to PNG atomically."
         ),
     )
     matrix.add_argument("adapter", metavar="ADAPTER", help="a variant that declares its stages, e.g. hog")
-    matrix.add_argument("db_features", metavar="DB_FEATURES", type=Path, help="features folder of the database side")
-    matrix.add_argument("query_features", metavar="QUERY_FEATURES", type=Path, help="features folder of the query side")
+    matrix.add_argument("db_features", metavar="DB_FEATURES", type=Path,
+                        help="features folder of the database traversal")
+    matrix.add_argument("query_features", metavar="QUERY_FEATURES", type=Path,
+                        help="features folder of the query traversal")
+    matrix.add_argument("--frames", nargs=2, required=True, type=Path, metavar=("DB", "QUERY"),
+                        help="the frame tables of the case's database and query sides")
     matrix.add_argument("gt", metavar="GT", type=Path, help="the case's ground truth (gt.parquet)")
     matrix.add_argument("-o", "--out", required=True, type=Path, metavar="PNG", help="the picture (written atomically)")
     matrix.add_argument("--title", default="", help="the picture's title")
@@ -210,7 +245,8 @@ def add_pair_matrix_parser(commands) -> None:
 def run_pair_matrix(args: argparse.Namespace) -> int:
     from placebench.pairmatrix import pair_matrix_figure
 
-    pair_matrix_figure(args.adapter, args.db_features, args.query_features, args.gt, out=args.out, title=args.title)
+    pair_matrix_figure(args.adapter, args.db_features, args.query_features, args.gt, frames=tuple(args.frames),
+                       out=args.out, title=args.title)
     print(f"{PROG} pair-matrix: {args.out} written")
     return 0
 
@@ -480,6 +516,8 @@ def main(argv: list[str] | None = None) -> int:
             return run_convert(args)
         if args.command == "describe":
             return run_describe(args)
+        if args.command == "fit":
+            return run_fit(args)
         if args.command == "pair-matrix":
             return run_pair_matrix(args)
         if args.command == "evaluate":

@@ -5,17 +5,19 @@ Snakemake writes a benchmark file for every adapter job and every tile job of th
 resident memory and CPU seconds of the job. The cost record of a benchmark sums, per adapter, the
 jobs of the ranked protocol's pairs:
 
-- ``encode_seconds_per_frame``: wall seconds of the adapter's describe jobs (one per case side,
-  placebench.features), divided by the frames they described (frames x the column windows each
-  job writes); shared by every adapter with the same describe stage (``hog`` and ``seq(hog)``);
+- ``encode_seconds_per_frame``: wall seconds of the describe jobs of the cases' traversals (one
+  per traversal and frame rate, placebench.features), divided by the frames they described (over
+  every column window each job wrote, as their provenance counts them); shared by every adapter
+  with the same describe stage (``hog`` and ``seq(hog)``);
 - ``seconds_per_query``: wall seconds of the adapter's match jobs and their tiles (compare and
   search), divided by the queries they answered (query frames x views, since every job runs
   every view);
 - ``peak_memory_mb``: the largest peak resident memory of any one of those jobs' processes, as
   Snakemake samples it (at the start, then every half second, later every 30 s; a match job's
   process is the Snakemake job process that runs it, with its interpreter and libraries);
-- ``descriptor_bytes``: bytes per frame of the features the describe jobs wrote (the query side's
-  full window: rows x the dtype's size of one row), what the compare stage reads per frame.
+- ``descriptor_bytes``: bytes per frame of the features the describe jobs wrote (the first case's
+  query traversal, full window: the dtype's size x the values of one row), what the compare
+  stage reads per frame.
 
 An adapter that only implements ``match()`` has no describe stage, so neither encode time nor
 descriptor bytes. Every job's time includes starting its process and reading its inputs.
@@ -27,6 +29,7 @@ byte-identical between runs.
 from __future__ import annotations
 
 import csv
+import json
 import os
 import platform
 from pathlib import Path
@@ -108,6 +111,17 @@ def descriptor_bytes(features: str | Path) -> int | None:
     return int(array.dtype.itemsize * int(np.prod(array.shape[1:], dtype=np.int64)))
 
 
+def described_frames(folder: str | Path) -> int:
+    """Frames a describe job described, over every window it wrote (from their provenance)."""
+    total = 0
+    for record in sorted(Path(folder).glob("*.json")):
+        try:
+            total += int(json.loads(record.read_text())["n_frames"])
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise InputError(record, f"is not the provenance of a features file ({exc})") from None
+    return total
+
+
 def encode_cost(jobs: list[str | Path], *, frames: int) -> float | None:
     """Wall seconds per described frame of the describe ``jobs`` (benchmark files), which
     described ``frames`` frames in all; None where a job lacks the figure or nothing was described."""
@@ -142,8 +156,8 @@ def measure_costs(bench, *, runs: dict[str, dict], views: int, out: str | Path) 
     bench : the :class:`placebench.benchmark.Benchmark`.
     runs : adapter output name -> ``{"jobs": [benchmark files of its match and tile jobs], "queries":
         [query frame tables of the cases the jobs ran on], "describe": None or {"jobs": [benchmark
-        files of its describe jobs], "frames": [(frame table, windows described)], "features": the
-        folder of the query side's features}}``; the full window's file gives the descriptor size.
+        files of its describe jobs], "features": [the folders those jobs wrote], "query_features":
+        a query traversal's features folder}}``; its full window's file gives the descriptor size.
     views : views every job computes (its queries are query frames x views).
     """
     from placebench.features import FULL_WINDOW
@@ -156,9 +170,9 @@ def measure_costs(bench, *, runs: dict[str, dict], views: int, out: str | Path) 
         if describe is None:
             record["encode_seconds_per_frame"] = record["descriptor_bytes"] = None
         else:
-            described = sum(frame_count(path) * windows for path, windows in describe["frames"])
+            described = sum(described_frames(folder) for folder in describe["features"])
             record["encode_seconds_per_frame"] = encode_cost(describe["jobs"], frames=described)
-            record["descriptor_bytes"] = descriptor_bytes(Path(describe["features"]) / f"{FULL_WINDOW}.npy")
+            record["descriptor_bytes"] = descriptor_bytes(Path(describe["query_features"]) / f"{FULL_WINDOW}.npy")
         adapters[name] = record
     write_json({"benchmark": bench.name, "protocol": bench.ranked_protocol(), "views": int(views),
                 "machine": this_machine(),

@@ -1,15 +1,24 @@
-"""The describe stage in files: a descriptor adapter's features of one side of a case in one
-column window, computed once and read by every tile, view and adapter that needs them.
+"""The describe stage in files: a descriptor adapter's features of one traversal, at one frame
+rate, through each column window its cases see, computed once and read by every case, tile, view
+and adapter that needs them.
 
-A case side (``db`` or ``query``) seen through a view's column window (:mod:`placebench.views`:
-``full``, or ``xL-R`` for columns ``L .. R-1``) is described once per describer: the variant whose
-describe stage it is (``hog`` for both ``hog`` and ``seq(hog)``, :func:`describer_spec`). One
-describe job reads a side's frames once and writes every window its views see
-(:func:`side_windows`): ``<case features dir>/<side>/<describer>/<window>.npy`` (row i for frame i) with
-their provenance beside them in ``<window>.json``: the describer and its parameters, the frames
-(file and SHA-256 of their pixels), the window, and the features' shape and dtype. A window the
-adapter cannot match (too small) is not described: its ``.npy`` holds no rows and its provenance
-says why (``not_run``).
+A traversal's frames at one rate (a frame table) serve several case sides: the database of two
+season pairs, the query of a third, both sides of an alternate-frame split. Each side sees the
+frames through the column windows of the views (:mod:`placebench.views`: ``full``, or ``xL-R``
+for columns ``L .. R-1``; :func:`side_windows`). One describe job per (traversal, rate,
+describer) reads the frames once and describes, through each window, the frames of the sides
+that see it, in the traversal's order; the describer is the variant whose describe stage it is
+(``hog`` for both ``hog`` and ``seq(hog)``, :func:`describer_spec`). It writes, in its folder,
+
+- ``<window>.npy``: the features, one row per described frame;
+- ``<window>.frames.npy``: the frame index (int64, the frame table's ``frame_index``) of each row;
+- ``<window>.json``: the provenance: the describer and its parameters, the frames (file and
+  SHA-256 of the pixels described), the window, the case sides, and the features' shape and dtype.
+
+A case side takes its rows by frame index (:func:`read_side_features`). A window the adapter
+cannot match (too small) is not described: its ``.npy`` holds no rows and its provenance says why
+(``not_run``). Features of a frame depend on its image alone (the adapter contract), so they do
+not depend on which other frames the job describes.
 """
 
 from __future__ import annotations
@@ -67,24 +76,36 @@ def describer_name(spec: str) -> str:
     return output_name(describer_spec(spec))
 
 
-def feature_file(directory: str | Path, *, side: str, describer: str, window: str) -> str:
-    return f"{directory}/{side}/{describer}/{window}.npy"
+def feature_file(directory: str | Path, *, window: str) -> str:
+    """The features file of ``window`` in a describe job's folder."""
+    return f"{directory}/{window}.npy"
 
 
 def provenance_file(features: str | Path) -> Path:
     return Path(features).with_suffix(".json")
 
 
-def case_feature_files(directory: str | Path, *, describer: str, views: Sequence[str],
+def index_file(features: str | Path) -> Path:
+    """The file holding the frame index of each row of ``features``."""
+    return Path(features).with_suffix(".frames.npy")
+
+
+def case_feature_files(db_features: str | Path, query_features: str | Path, *, views: Sequence[str],
                        width: int) -> dict[str, tuple[str, str]]:
-    """view -> (database features file, query features file) of a case whose features live in
-    ``directory``, for images ``width`` columns wide."""
+    """view -> (database features file, query features file) of a case whose database and query
+    traversals were described into the folders ``db_features`` and ``query_features``, for images
+    ``width`` columns wide."""
     files = {}
     for name in views:
         db_window, query_window = view_windows(name, width=width)
-        files[name] = (feature_file(directory, side="db", describer=describer, window=db_window),
-                       feature_file(directory, side="query", describer=describer, window=query_window))
+        files[name] = (feature_file(db_features, window=db_window), feature_file(query_features, window=query_window))
     return files
+
+
+def side_windows(side: str, *, views: Sequence[str], width: int) -> list[str]:
+    """The distinct windows the views see of one side (``db`` or ``query``), in view order."""
+    found = [view_windows(name, width=width)[SIDES.index(side)] for name in views]
+    return list(dict.fromkeys(found))
 
 
 # -- writing ---------------------------------------------------------------------------------------
@@ -96,16 +117,40 @@ def _pixels_digest(images: np.ndarray) -> str:
     return digest.hexdigest()
 
 
-def side_windows(side: str, *, views: Sequence[str], width: int) -> list[str]:
-    """The distinct windows the views see of one side (``db`` or ``query``), in view order."""
-    found = [view_windows(name, width=width)[SIDES.index(side)] for name in views]
-    return list(dict.fromkeys(found))
+def frame_indices(path: str | Path) -> np.ndarray:
+    """The ``frame_index`` column of a frame table, int64 (N,), without reading its pixels."""
+    import pyarrow.parquet as pq
+
+    try:
+        return pq.read_table(path, columns=["frame_index"]).column(0).to_numpy().astype(np.int64)
+    except (OSError, ValueError, KeyError) as exc:
+        raise InputError(path, f"not a readable frame table ({exc})") from exc
 
 
-def describe_frames(describer: str, frames: str | Path, *, outputs: Mapping[str, str | Path]) -> None:
-    """Describe the frames of a frame table through each column window of ``outputs`` (window ->
-    features file) and write the features and their provenance (the describe job). An adapter
-    that must be fitted is refused: benchmark definitions do not give training data."""
+def positions_of(index: np.ndarray, wanted: np.ndarray, *, source: str | Path, target: str | Path) -> np.ndarray:
+    """Positions in ``index`` (unique frame indices of ``target``) of each frame index in
+    ``wanted`` (those of ``source``); an :class:`InputError` naming ``source`` for a frame that
+    ``target`` lacks."""
+    order = np.argsort(index, kind="stable")
+    found = np.searchsorted(index[order], wanted)
+    found = np.minimum(found, max(len(index) - 1, 0))
+    missing = np.flatnonzero((len(index) == 0) | (index[order][found] != wanted)) if len(wanted) else []
+    if len(missing):
+        raise InputError(source, f"holds {len(missing)} frames that {target} lacks (first: frame index "
+                                 f"{int(wanted[missing[0]])})")
+    return order[found]
+
+
+def describe_frames(describer: str, frames: str | Path, *, out: str | Path, windows: Sequence[str] = (),
+                    sides: Sequence[tuple[str | Path, Sequence[str]]] = (), model: str | Path | None = None) -> None:
+    """Describe the frames of a traversal's frame table through column windows and write each
+    window's features, frame indices and provenance into the folder ``out`` (the describe job).
+
+    Each of ``windows`` is described over every frame; each ``(side, side windows)`` of ``sides``
+    names a case side's frame table (a selection of ``frames``' rows) and the windows it sees:
+    a window is described over the frames of the sides that see it, in ``frames``' order. An
+    adapter that must be fitted needs ``model``, the folder its fit job wrote (:mod:`placebench.fit`).
+    """
     from placebench.frametable import read_frame_table
     from placebench.registry import make_adapter
     from placebench.tiles import is_tiled
@@ -115,44 +160,68 @@ def describe_frames(describer: str, frames: str | Path, *, outputs: Mapping[str,
         adapter = make_adapter(describer)
     if not is_tiled(adapter):
         raise AdapterError(f"adapter {describer!r} declares no describe stage (it only implements match())")
+    provenance = {}
     if adapter.fits:
-        raise AdapterError(f"adapter {describer!r} must be fitted on training images before it describes, and the "
-                           "benchmark definition names no training data")
-    windows = {}
-    for window, out in outputs.items():
+        if model is None:
+            raise AdapterError(f"adapter {describer!r} must be fitted on training images before it describes: give "
+                               "the model its fit job wrote (the benchmark definition's training data)")
+        from placebench.fit import load_model
+
+        provenance["model"] = load_model(adapter, model, describer=describer)
+    table = read_frame_table(frames)
+    index = table.frame_index
+    if len(np.unique(index)) != len(index):
+        raise InputError(frames, "holds the same frame index twice: a case side could not say which frame it holds")
+    chosen: dict[str, np.ndarray | None] = dict.fromkeys(windows)  # None: every frame
+    for side, seen in sides:
+        positions = positions_of(index, frame_indices(side), source=side, target=frames)
+        for window in seen:
+            if window in windows:
+                continue
+            chosen[window] = positions if window not in chosen else np.union1d(chosen[window], positions)
+    for window in chosen:
         try:
-            windows[window] = window_columns(window)
+            columns = window_columns(window)
         except ValueError as exc:
             raise InputError(out, str(exc)) from None
-    table = read_frame_table(frames)
-    for window, columns in windows.items():
-        images = read_only(table.images)
+        if columns is not None and columns[1] > table.width:
+            raise InputError(frames, f"window {window} exceeds the image width {table.width}")
+    Path(out).mkdir(parents=True, exist_ok=True)
+    for window, positions in chosen.items():
+        positions = np.arange(len(table)) if positions is None else np.unique(positions)
+        images = read_only(table.images[positions])
+        columns = window_columns(window)
         if columns is not None:
-            if columns[1] > images.shape[2]:
-                raise InputError(frames, f"window {window} exceeds the image width {images.shape[2]}")
             images = images[:, :, columns[0]:columns[1]]
-        _write_features(adapter, describer, images, frames=frames, window=window, out=outputs[window])
+        _write_features(adapter, describer, images, index=index[positions],
+                        provenance={**provenance, "frames": str(frames), "window": window,
+                                    "sides": [str(side) for side, seen in sides if window in seen]},
+                        out=feature_file(out, window=window))
 
 
-def _write_features(adapter, describer: str, images: np.ndarray, *, frames: str | Path, window: str,
+def _write_features(adapter, describer: str, images: np.ndarray, *, index: np.ndarray, provenance: dict,
                     out: str | Path) -> None:
     from placebench.tiles import describe_images
     from placebench.validation import guard
 
-    provenance = {"describer": describer, "parameters": adapter.parameters(), "frames": str(frames),
-                  "frames_sha256": _pixels_digest(images), "window": window, "n_frames": len(images)}
+    provenance = {"describer": describer, "parameters": adapter.parameters(), **provenance,
+                  "frames_sha256": _pixels_digest(images), "n_frames": len(images)}
     reason = adapter.cannot_match(images.shape[2], images.shape[1])
     if reason:
         features = np.zeros((0,), np.float32)
         provenance["not_run"] = reason
     else:
-        with guard(describer, view=f"window {window}"):
+        with guard(describer, view=f"window {provenance['window']}"):
             features = describe_images(adapter, images)
     provenance.update({"shape": list(features.shape), "dtype": str(features.dtype)})
-    Path(out).parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out) as tmp, open(tmp, "wb") as handle:
-        np.save(handle, np.ascontiguousarray(features), allow_pickle=False)
+    _save(features, out)
+    _save(np.asarray(index, np.int64), index_file(out))
     write_json(provenance, provenance_file(out))
+
+
+def _save(array: np.ndarray, out: str | Path) -> None:
+    with atomic_path(out) as tmp, open(tmp, "wb") as handle:
+        np.save(handle, np.ascontiguousarray(array), allow_pickle=False)
 
 
 # -- reading ---------------------------------------------------------------------------------------
@@ -160,43 +229,64 @@ def _write_features(adapter, describer: str, images: np.ndarray, *, frames: str 
 
 @dataclass(frozen=True)
 class Features:
-    """A features file: the rows (memory-mapped; None when the window was not run) and why not."""
+    """The features of a case side: its rows (None when the window was not run) and why not."""
 
     rows: np.ndarray | None
     not_run: str | None
     provenance: dict
 
 
-def read_features(path: str | Path, *, n_frames: int) -> Features:
-    """A features file and its provenance, checked to hold ``n_frames`` rows (unless not run)."""
+def read_features(path: str | Path, *, n_frames: int | None = None) -> Features:
+    """A features file (memory-mapped) and its provenance, checked against each other and, with
+    ``n_frames``, to describe that many frames."""
     try:
         provenance = json.loads(provenance_file(path).read_text())
         rows = np.load(path, mmap_mode="r", allow_pickle=False)
     except (OSError, ValueError, EOFError) as exc:
         raise InputError(path, f"not a features file with its provenance ({exc})") from exc
-    if not isinstance(provenance, dict) or provenance.get("n_frames") != n_frames:
-        raise InputError(path, f"describes {provenance.get('n_frames') if isinstance(provenance, dict) else '?'} "
-                               f"frames, the case has {n_frames}")
+    described = provenance.get("n_frames") if isinstance(provenance, dict) else None
+    if not isinstance(described, int) or (n_frames is not None and described != n_frames):
+        raise InputError(path, f"describes {described if described is not None else '?'} frames, the case has {n_frames}")
     if provenance.get("not_run"):
         return Features(None, str(provenance["not_run"]), provenance)
-    if rows.ndim < 1 or len(rows) != n_frames or list(rows.shape) != provenance.get("shape"):
+    if rows.ndim < 1 or len(rows) != described or list(rows.shape) != provenance.get("shape"):
         raise InputError(path, f"holds features of shape {rows.shape}, its provenance says {provenance.get('shape')} "
-                               f"for {n_frames} frames")
+                               f"for {described} frames")
     return Features(rows, None, provenance)
 
 
-def read_case_features(files: dict[str, tuple[str | Path, str | Path]], *, n_db: int,
-                       n_query: int) -> dict[str, tuple[Features, Features]]:
-    """view -> (database features, query features) of a case, each file read once."""
-    cache: dict[tuple[str, int], Features] = {}
+def read_side_features(path: str | Path, *, side: str | Path) -> Features:
+    """The rows of a traversal's features file (:func:`describe_frames`) that hold the frames of
+    the case side whose frame table is ``side``, in the side's order."""
+    found = read_features(path)
+    try:
+        index = np.load(index_file(path), allow_pickle=False)
+    except (OSError, ValueError, EOFError) as exc:
+        raise InputError(index_file(path), f"not the frame index of a features file ({exc})") from exc
+    if index.ndim != 1 or len(index) != found.provenance["n_frames"]:
+        raise InputError(index_file(path), f"holds {index.shape} frame indices for {found.provenance['n_frames']} "
+                                           "described frames")
+    positions = positions_of(index, frame_indices(side), source=side, target=path)
+    if found.rows is None:
+        return Features(None, found.not_run, found.provenance)
+    if np.array_equal(positions, np.arange(len(index))):
+        return found
+    return Features(np.take(found.rows, positions, axis=0), None, found.provenance)
 
-    def read(path, n):
-        key = (str(path), n)
+
+def read_case_features(files: Mapping[str, tuple[str | Path, str | Path]], *, db: str | Path,
+                       query: str | Path) -> dict[str, tuple[Features, Features]]:
+    """view -> (database features, query features) of the case whose sides' frame tables are ``db``
+    and ``query``, each file read once."""
+    cache: dict[tuple[str, str], Features] = {}
+
+    def read(path, side):
+        key = (str(path), str(side))
         if key not in cache:
-            cache[key] = read_features(path, n_frames=n)
+            cache[key] = read_side_features(path, side=side)
         return cache[key]
 
-    return {name: (read(db, n_db), read(query, n_query)) for name, (db, query) in files.items()}
+    return {name: (read(db_file, db), read(query_file, query)) for name, (db_file, query_file) in files.items()}
 
 
 def not_run_reason(pair: tuple[Features, Features]) -> str | None:

@@ -1,7 +1,8 @@
 """The distance matrix of a pair as a picture: every database frame against every query frame.
 
 The distances are those of the adapter's compare stage on the features its describe jobs wrote
-for the full images (:mod:`placebench.features`), computed in blocks of database rows and
+of the full images of the case's traversals (:mod:`placebench.features`; the rows of the case's
+frames), computed in blocks of database rows and
 mean-pooled to at most ``size`` x ``size`` cells, so that a case of tens of thousands of frames
 draws in bounded memory. The ground truth's reference match of each query (where it names one)
 is drawn over it: a good adapter's valley follows that line. Colours span the 1st percentile
@@ -56,27 +57,27 @@ def pooled_distances(adapter, db_features: np.ndarray, query_features: np.ndarra
     return pooled / np.diff(rows)[:, None] / width[None, :]
 
 
-def _load_features(folder: str | Path) -> np.ndarray:
-    path = Path(folder) / "full.npy"
-    try:
-        features = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise InputError(path, f"cannot be read as a features file: {exc}") from None
-    if features.ndim < 1 or len(features) == 0:
+def _load_features(folder: str | Path, *, side: str | Path) -> np.ndarray:
+    from placebench.features import FULL_WINDOW, feature_file, read_side_features
+
+    path = feature_file(folder, window=FULL_WINDOW)
+    found = read_side_features(path, side=side)
+    if found.rows is None or len(found.rows) == 0:
         raise InputError(path, "holds no features: the adapter did not describe the full images")
-    return features
+    return np.asarray(found.rows)
 
 
 def pair_matrix_figure(spec: str, db_features: str | Path, query_features: str | Path, gt: str | Path, *,
-                       out: str | Path, title: str) -> None:
+                       frames: tuple[str | Path, str | Path], out: str | Path, title: str) -> None:
     """Draw the pooled distance matrix of variant ``spec`` on one case, from the features folders of
-    its database and query sides and the case's ground truth, to the PNG ``out`` (atomically)."""
+    its database and query traversals (the rows of the case sides whose frame tables are
+    ``frames``) and the case's ground truth, to the PNG ``out`` (atomically)."""
     from placebench.figures import plt
     from placebench.groundtruth import read_ground_truth
     from placebench.registry import make_adapter
 
     adapter = make_adapter(spec)
-    db, query = _load_features(db_features), _load_features(query_features)
+    db, query = _load_features(db_features, side=frames[0]), _load_features(query_features, side=frames[1])
     truth = read_ground_truth(gt)
     if (truth.n_db, truth.n_query) != (len(db), len(query)):
         raise InputError(gt, f"is ground truth of {truth.n_db} x {truth.n_query} frames, the features are "

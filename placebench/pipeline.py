@@ -271,13 +271,14 @@ def _first_valid(positions: pd.DataFrame, *, source) -> tuple[float, float]:
 
 def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: dict[str, str | Path],
                 plan: str | Path | None = None, tiles: list[str | Path] | None = None,
-                features: str | Path | None = None, case: str | None = None) -> None:
+                features: tuple[str | Path, str | Path] | None = None, case: str | None = None) -> None:
     """Run one adapter on a case, once per view; ``views`` maps view name -> output path.
 
     With ``plan`` (the case's tile plan, for an adapter that :mod:`placebench.tiles` can tile) the
     matches come from the tiles: ``tiles`` lists every tile file in the plan's order; without
-    them (a case of one tile) the tiles are computed here, from the case's features folder
-    ``features`` (:mod:`placebench.features`) or, without it, from the images. Without ``plan`` the adapter's
+    them (a case of one tile) the tiles are computed here, from ``features``, the features folders
+    of the case's database and query traversals (:mod:`placebench.features`), or, without them,
+    from the images. Without ``plan`` the adapter's
     ``match()`` runs on the whole case. The adapter sees read-only images and every output is
     checked; a failure raises :class:`~placebench.validation.AdapterError` naming the adapter,
     ``case`` (e.g. ``embedded/seasons/summer-winter``) and the view, and writes nothing.
@@ -303,7 +304,7 @@ def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: 
                            case=case)
     elif plan is not None and features is not None:
         tile_plan = read_case_plan(plan, db=db, n_db=len(db_table), query=query, n_query=len(query_table))
-        found = match_case_features(adapter, case_features(adapter_spec, plan=tile_plan, features=features,
+        found = match_case_features(adapter, case_features(features=tuple(features), frames=(db, query),
                                                            width=db_table.width, views=names),
                                     plan=tile_plan, views=names, skip=list(impossible), label=adapter_spec, case=case)
     elif plan is not None:

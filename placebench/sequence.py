@@ -85,6 +85,12 @@ class SequenceMatcher(DescriptorAdapter):
     def fit(self, training_images: np.ndarray) -> None:
         self.inner.fit(training_images)
 
+    def fitted_model(self) -> dict[str, np.ndarray]:
+        return self.inner.fitted_model()
+
+    def load_model(self, model: dict[str, np.ndarray]) -> None:
+        self.inner.load_model(model)
+
     def describe(self, images: np.ndarray) -> np.ndarray:
         return self.inner.describe(images)
 

@@ -425,13 +425,15 @@ def feature_blocks(features: Mapping[str, tuple], *, plan: TilePlan, row: int,
             for name, pair in features.items()}
 
 
-def case_features(adapter_spec: str, *, plan: TilePlan, features: str | Path, width: int,
+def case_features(*, features: tuple[str | Path, str | Path], frames: tuple[str | Path, str | Path], width: int,
                   views: Sequence[str]) -> dict[str, tuple]:
-    """The features a case's tiles of ``adapter_spec`` read, from the case's features folder."""
-    from placebench.features import case_feature_files, describer_name, read_case_features
+    """The features a case's tiles read: the rows of the case's sides (their
+    frame tables ``frames``, database and query) in the features folders of their traversals
+    (``features``, database and query), for frames ``width`` columns wide."""
+    from placebench.features import case_feature_files, read_case_features
 
-    files = case_feature_files(features, describer=describer_name(adapter_spec), views=views, width=width)
-    return read_case_features(files, n_db=plan.n_db, n_query=plan.n_query)
+    files = case_feature_files(*features, views=views, width=width)
+    return read_case_features(files, db=frames[0], query=frames[1])
 
 
 def match_case_features(adapter: Matcher, features: Mapping[str, tuple], *, plan: TilePlan, views: Sequence[str],
@@ -446,19 +448,22 @@ def match_case_features(adapter: Matcher, features: Mapping[str, tuple], *, plan
     return {name: match_tiles(adapter, grid, view=k) for k, name in enumerate(views) if name not in skip}
 
 
-def run_tile(adapter_spec: str, *, plan: str | Path, features: str | Path, width: int, row: int, col: int,
-             views: Sequence[str], out: str | Path, case: str | None = None) -> None:
-    """Compute one tile of a case for every view from the case's features and write it (the tile job).
+def run_tile(adapter_spec: str, *, plan: str | Path, features: tuple[str | Path, str | Path],
+             frames: tuple[str | Path, str | Path], width: int, row: int, col: int, views: Sequence[str],
+             out: str | Path, case: str | None = None) -> None:
+    """Compute one tile of a case for every view from its features and write it (the tile job).
 
-    ``features`` is the case's features folder (:mod:`placebench.features`), ``width`` the width
-    of its frames (it places the views' column windows).
+    ``features`` are the features folders of the case's database and query traversals
+    (:mod:`placebench.features`), ``frames`` the frame tables of its sides (they select the rows),
+    ``width`` the width of its frames (it places the views' column windows).
     """
     from placebench.registry import make_adapter
 
     with guard(adapter_spec, case=case):
         adapter = make_adapter(adapter_spec)
-    tile_plan = read_tile_plan(plan)
-    found = case_features(adapter_spec, plan=tile_plan, features=features, width=width, views=views)
+    tile_plan = read_case_plan(plan, db=frames[0], n_db=frame_count(frames[0]), query=frames[1],
+                               n_query=frame_count(frames[1]))
+    found = case_features(features=features, frames=frames, width=width, views=views)
     tile = compare_tile(adapter, feature_blocks(found, plan=tile_plan, row=row, col=col), plan=tile_plan, row=row,
                         col=col, label=adapter_spec, case=case)
     write_tile(tile, out)
@@ -469,8 +474,8 @@ def run_tile(adapter_spec: str, *, plan: str | Path, features: str | Path, width
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m placebench.tiles plan DB QUERY --size N --out PLAN`` writes a case's tile plan;
-    ``python -m placebench.tiles tile ADAPTER PLAN --features DIR --width W --row R --col C --out TILE``
-    one tile (every view) from the case's features."""
+    ``python -m placebench.tiles tile ADAPTER PLAN --features DB_DIR QUERY_DIR --frames DB QUERY --width W
+    --row R --col C --out TILE`` one tile (every view) from the features of the case's traversals."""
     import argparse
 
     from placebench.views import VIEWS
@@ -485,7 +490,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     tile = commands.add_parser("tile", help="compute one tile of a case for every view from its features")
     tile.add_argument("adapter")
     tile.add_argument("plan")
-    tile.add_argument("--features", required=True, help="the case's features folder")
+    tile.add_argument("--features", nargs=2, required=True, metavar=("DB_DIR", "QUERY_DIR"),
+                      help="the features folders of the case's database and query traversals")
+    tile.add_argument("--frames", nargs=2, required=True, metavar=("DB", "QUERY"),
+                      help="the frame tables of the case's database and query sides")
     tile.add_argument("--width", type=int, required=True, help="the width of the case's frames")
     tile.add_argument("--row", type=int, required=True)
     tile.add_argument("--col", type=int, required=True)
@@ -496,8 +504,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "plan":
             write_tile_plan(args.db, args.query, size=args.size, out=args.out)
         else:
-            run_tile(args.adapter, plan=args.plan, features=args.features, width=args.width, row=args.row,
-                     col=args.col, views=VIEWS, out=args.out, case=args.case)
+            run_tile(args.adapter, plan=args.plan, features=tuple(args.features), frames=tuple(args.frames),
+                     width=args.width, row=args.row, col=args.col, views=VIEWS, out=args.out, case=args.case)
     except (InputError, AdapterError) as exc:
         print(f"placebench tiles {args.command}: error: {exc}", file=sys.stderr)
         return 1

@@ -1,6 +1,7 @@
-"""The describe stage in files: features written once per case side, window and describer, with
-their provenance, and read by the tiles; through real Snakemake, a descriptor adapter describes
-each (case side, view window) exactly once, shared by ``X`` and ``seq(X)``."""
+"""The describe stage in files: features written once per traversal, frame rate, window and
+describer, with their provenance, each case side taking its frames' rows; through real Snakemake,
+a descriptor adapter describes each (traversal, view window) exactly once, shared by every case
+the traversal serves and by ``X`` and ``seq(X)``."""
 
 from __future__ import annotations
 
@@ -17,7 +18,8 @@ from workflow_helpers import snakemake
 
 from placebench.errors import InputError
 from placebench.features import (
-    case_feature_files, describe_frames, describer_name, read_features, view_windows, window_columns, window_name,
+    case_feature_files, describe_frames, describer_name, read_features, read_side_features, view_windows,
+    window_columns, window_name,
 )
 from placebench.frametable import FrameTable, write_frame_table
 from placebench.registry import make_adapter
@@ -28,10 +30,10 @@ from placebench.views import VIEWS
 IMAGES = synthetic_route(9, seed=3)
 
 
-def write_table(path: Path, images: np.ndarray) -> Path:
+def write_table(path: Path, images: np.ndarray, *, frame_index=None) -> Path:
     n = len(images)
-    write_frame_table(FrameTable(images, np.arange(n), np.arange(n, dtype=float), np.array(["x"] * n, dtype=object)),
-                      path)
+    index = np.arange(n) if frame_index is None else np.asarray(frame_index)
+    write_frame_table(FrameTable(images, index, np.arange(n, dtype=float), np.array(["x"] * n, dtype=object)), path)
     return path
 
 
@@ -51,22 +53,22 @@ def test_windows_name_the_columns_each_view_keeps():
 def test_seq_reads_its_inner_adapters_features():
     assert describer_name("seq(hog)") == describer_name("seq-hog") == describer_name("hog") == "hog"
     assert describer_name("seqslam-ds20") == "seqslam-ds20"
-    files = case_feature_files("f", describer="hog", views=VIEWS, width=64)
+    files = case_feature_files("d", "q", views=VIEWS, width=64)
     db_files = {pair[0] for pair in files.values()}
     query_files = {pair[1] for pair in files.values()}
-    assert db_files == {"f/db/hog/full.npy", "f/db/hog/x8-56.npy", "f/db/hog/x0-38.npy"}
-    assert len(query_files) == 7 and "f/query/hog/x14-62.npy" in query_files
+    assert db_files == {"d/full.npy", "d/x8-56.npy", "d/x0-38.npy"}
+    assert len(query_files) == 7 and "q/x14-62.npy" in query_files
 
 
 def test_describe_writes_the_adapters_features_of_the_window_with_provenance(tmp_path):
-    frames = write_table(tmp_path / "db.parquet", IMAGES)
-    out = tmp_path / "f" / "x8-56.npy"
-    describe_frames("hog", frames, outputs={"x8-56": out})
+    frames = write_table(tmp_path / "db.parquet", IMAGES, frame_index=np.arange(9) * 3)
+    describe_frames("hog", frames, out=tmp_path / "f", windows=["x8-56"])
     hog = make_adapter("hog")
     expected = hog.describe(IMAGES[:, :, 8:56])
-    found = read_features(out, n_frames=len(IMAGES))
+    found = read_features(tmp_path / "f" / "x8-56.npy", n_frames=len(IMAGES))
     assert found.not_run is None and found.rows.dtype == np.float32
     np.testing.assert_array_equal(found.rows, expected)
+    np.testing.assert_array_equal(np.load(tmp_path / "f" / "x8-56.frames.npy"), np.arange(9) * 3)
     provenance = json.loads((tmp_path / "f" / "x8-56.json").read_text())
     assert provenance["describer"] == "hog" and provenance["window"] == "x8-56"
     assert provenance["parameters"] == {"cell_size": 8, "block_cells": 2, "bins": 9}
@@ -74,33 +76,66 @@ def test_describe_writes_the_adapters_features_of_the_window_with_provenance(tmp
     assert re.fullmatch(r"[0-9a-f]{64}", provenance["frames_sha256"])
 
 
+def test_each_window_describes_the_frames_of_the_sides_that_see_it_and_each_side_reads_its_rows(tmp_path):
+    frames = write_table(tmp_path / "summer.parquet", IMAGES, frame_index=np.arange(10, 19))
+    # two case sides of the traversal: positions 0, 2, 4, 6, 8 and positions 1, 2, 3
+    first = write_table(tmp_path / "first.parquet", IMAGES[::2], frame_index=np.arange(10, 19, 2))
+    second = write_table(tmp_path / "second.parquet", IMAGES[1:4], frame_index=[11, 12, 13])
+    out = tmp_path / "sad"
+    describe_frames("sad", frames, out=out, sides=[(first, ["full", "x0-38"]), (second, ["full", "x26-64"])])
+    sad = make_adapter("sad").describe
+    assert sorted(p.name for p in out.glob("*.json")) == ["full.json", "x0-38.json", "x26-64.json"]
+    # full is seen by both sides: the union of their frames, in the traversal's order
+    np.testing.assert_array_equal(np.load(out / "full.frames.npy"), [10, 11, 12, 13, 14, 16, 18])
+    np.testing.assert_array_equal(np.load(out / "full.npy"), sad(IMAGES[[0, 1, 2, 3, 4, 6, 8]]))
+    np.testing.assert_array_equal(np.load(out / "x0-38.frames.npy"), [10, 12, 14, 16, 18])
+    np.testing.assert_array_equal(np.load(out / "x26-64.npy"), sad(IMAGES[1:4, :, 26:64]))
+    assert json.loads((out / "x26-64.json").read_text())["sides"] == [str(second)]
+    np.testing.assert_array_equal(read_side_features(out / "full.npy", side=second).rows, sad(IMAGES[1:4]))
+    np.testing.assert_array_equal(read_side_features(out / "full.npy", side=first).rows, sad(IMAGES[::2]))
+    np.testing.assert_array_equal(read_side_features(out / "x0-38.npy", side=first).rows, sad(IMAGES[::2, :, :38]))
+    # frames 11 and 13 are not frames of the first side, the only one that sees x0-38
+    with pytest.raises(InputError, match=re.escape(str(second)) + r": holds 2 frames that .*x0-38.npy lacks "
+                                         r"\(first: frame index 11\)"):
+        read_side_features(out / "x0-38.npy", side=second)
+    stranger = write_table(tmp_path / "stranger.parquet", IMAGES[:2], frame_index=[10, 99])
+    with pytest.raises(InputError, match=re.escape(str(stranger)) + ": holds 1 frames that .*summer.parquet lacks "
+                                         r"\(first: frame index 99\)"):
+        describe_frames("sad", frames, out=tmp_path / "other", sides=[(stranger, ["full"])])
+
+
 def test_a_window_the_adapter_cannot_match_is_written_as_not_run(tmp_path, monkeypatch):
     from algorithms.hog import HOG
 
     monkeypatch.setattr(HOG, "min_size", (16, 16))
     frames = write_table(tmp_path / "db.parquet", IMAGES)
-    describe_frames("hog", frames, outputs={"x0-10": tmp_path / "narrow.npy"})
-    found = read_features(tmp_path / "narrow.npy", n_frames=len(IMAGES))
+    describe_frames("hog", frames, out=tmp_path / "f", windows=["x0-10"])
+    found = read_features(tmp_path / "f" / "x0-10.npy", n_frames=len(IMAGES))
     assert found.rows is None and found.not_run == "HOG needs images of at least 16x16 pixels, got 10x32"
+    assert read_side_features(tmp_path / "f" / "x0-10.npy", side=frames).not_run == found.not_run
 
 
 def test_describe_refuses_what_it_cannot_describe(tmp_path):
     frames = write_table(tmp_path / "db.parquet", IMAGES)
     with pytest.raises(AdapterError, match="declares no describe stage"):
-        describe_frames("precomputed-matches", frames, outputs={"full": tmp_path / "a.npy"})
+        describe_frames("precomputed-matches", frames, out=tmp_path / "a", windows=["full"])
     with pytest.raises(InputError, match="exceeds the image width 64"):
-        describe_frames("sad", frames, outputs={"x40-70": tmp_path / "b.npy"})
-    assert not list(tmp_path.glob("*.npy"))
+        describe_frames("sad", frames, out=tmp_path / "b", windows=["x40-70"])
+    twice = write_table(tmp_path / "twice.parquet", IMAGES[:2], frame_index=[4, 4])
+    with pytest.raises(InputError, match=re.escape(str(twice)) + ": holds the same frame index twice"):
+        describe_frames("sad", twice, out=tmp_path / "c", windows=["full"])
+    assert not list(tmp_path.rglob("*.npy"))
 
 
 def test_a_features_file_that_does_not_fit_the_case_is_an_input_error_naming_it(tmp_path):
     frames = write_table(tmp_path / "db.parquet", IMAGES)
-    describe_frames("sad", frames, outputs={"full": tmp_path / "sad.npy"})
-    with pytest.raises(InputError, match=re.escape(str(tmp_path / "sad.npy")) + ": describes 9 frames, the case has 8"):
-        read_features(tmp_path / "sad.npy", n_frames=8)
-    (tmp_path / "sad.npy").write_bytes(b"garbage")
+    describe_frames("sad", frames, out=tmp_path / "sad", windows=["full"])
+    with pytest.raises(InputError, match=re.escape(str(tmp_path / "sad" / "full.npy")) +
+                       ": describes 9 frames, the case has 8"):
+        read_features(tmp_path / "sad" / "full.npy", n_frames=8)
+    (tmp_path / "sad" / "full.npy").write_bytes(b"garbage")
     with pytest.raises(InputError, match="not a features file"):
-        read_features(tmp_path / "sad.npy", n_frames=9)
+        read_features(tmp_path / "sad" / "full.npy", n_frames=9)
 
 
 COUNTING = textwrap.dedent('''
@@ -145,39 +180,59 @@ def install_counting_adapter(site: Path, count_file: Path) -> dict[str, str]:
     return {"PYTHONPATH": str(site), "COUNT_FILE": str(count_file)}
 
 
-def test_a_run_describes_each_case_side_and_window_once_for_the_adapter_and_its_sequence_search(
+#: Three season pairs and an alternate split: summer is the database of two pairs (and both sides
+#: of the split, at another rate), winter the query of one and the database of another, dusk the
+#: query of two.
+SHARED_BENCHMARK = {
+    **MINI_BENCHMARK,
+    "protocols": {
+        "seasons": {"kind": "season_pairs", "ranked": True,
+                    "pairs": [["summer", "winter"], ["summer", "dusk"], ["winter", "dusk"]]},
+        "alternate": MINI_BENCHMARK["protocols"]["alternate"],
+    },
+    "adapters": ["blockmeans", "seq(blockmeans)"],
+}
+
+
+def test_a_run_describes_each_traversal_and_window_once_for_every_case_the_adapter_and_its_sequence_search(
         embedded_mini_dataset, tmp_path):
-    benchmark = {**MINI_BENCHMARK, "adapters": ["blockmeans", "seq(blockmeans)"]}
     # tiles of 10 frames: every case has several tiles, each reading the features of every view
-    root = make_mini_project(tmp_path / "project", embedded_mini_dataset, tile_size=10, benchmark=benchmark)
+    root = make_mini_project(tmp_path / "project", embedded_mini_dataset, tile_size=10, benchmark=SHARED_BENCHMARK)
     count_file = tmp_path / "describe-calls.txt"
     result = snakemake(root, "all", env=install_counting_adapter(tmp_path / "site", count_file))
     output = result.stdout + result.stderr
     assert result.returncode == 0, output[-3000:]
-    tiles = executed_outputs(result.stdout + result.stderr, "tile")
-    assert len(tiles) >= 2 * 2 * 4, f"expected several tiles per case and adapter, got {tiles}"
+    tiles = executed_outputs(output, "tile")
+    assert len(tiles) >= 2 * 4 * 4, f"expected several tiles per case and adapter, got {tiles}"
+    described = executed_outputs(output, "describe")
+    assert sorted(described) == sorted(f"results/features/mini/{t}/{rate}/blockmeans" for t, rate in (
+        ("summer", "1fps"), ("winter", "1fps"), ("dusk", "1fps"), ("summer", "12fps"))), described
     calls = Counter(line.split()[1] for line in count_file.read_text().splitlines())
-    # two cases (summer-winter, the alternate split); per case the database is seen through three
-    # windows (full 64, crop 48, offset40 38) and the query through seven (full, five crop shifts, offset40)
-    assert calls == {"64": 2 * 2, "48": 2 * (1 + 5), "38": 2 * 2}, calls
-    features = root / "results" / "features" / "mini"
-    assert {p.name for p in features.glob("*/*/*/*") if p.is_dir()} == {"blockmeans"}
-    matches = root / "results" / "matches" / "mini" / "seasons" / "summer-winter"
-    assert len(list((matches / "blockmeans").glob("*.parquet"))) == len(list((matches / "seq-blockmeans").glob("*.parquet"))) == 7
+    # a database side sees three windows (full 64, crop 48, offset40's left 38 columns), a query
+    # side seven (full, five crop shifts, offset40's right 38). At 1 fps summer is only a database
+    # (3 windows), dusk only a query (7), winter both (7 + offset40's left = 8); at 12 fps summer is
+    # both sides of the split (8). Per case side it would be 4 cases x (3 + 7) = 40 calls.
+    assert calls == {"64": 4, "48": 1 + 5 + 5 + 5, "38": 1 + 2 + 1 + 2}, calls
+    assert {p.name for p in (root / "results" / "features" / "mini").glob("*/*/*") if p.is_dir()} == {"blockmeans"}
+    for pair in ("summer-winter", "summer-dusk", "winter-dusk"):
+        matches = root / "results" / "matches" / "mini" / "seasons" / pair
+        assert len(list((matches / "blockmeans").glob("*.parquet"))) == 7
+        assert len(list((matches / "seq-blockmeans").glob("*.parquet"))) == 7
 
 
 def test_the_describe_command_writes_every_window_of_a_side_from_one_read(tmp_path):
     import subprocess
     import sys
 
-    frames = write_table(tmp_path / "query.parquet", IMAGES)
-    out = tmp_path / "f" / "query" / "sad"
-    command = [sys.executable, "-m", "placebench.cli", "describe", "sad", str(frames), "--window", "full",
-               "--out", str(out / "full.npy"), "--window", "x26-64", "--out", str(out / "x26-64.npy")]
+    frames = write_table(tmp_path / "summer.parquet", IMAGES)
+    side = write_table(tmp_path / "query.parquet", IMAGES[2:], frame_index=np.arange(2, 9))
+    out = tmp_path / "f" / "sad"
+    command = [sys.executable, "-m", "placebench.cli", "describe", "sad", str(frames), "--out", str(out),
+               "--side", str(side), "full,x26-64"]
     done = subprocess.run(command, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     sad = make_adapter("sad")
-    np.testing.assert_array_equal(np.load(out / "full.npy"), sad.describe(IMAGES))
-    np.testing.assert_array_equal(np.load(out / "x26-64.npy"), sad.describe(np.ascontiguousarray(IMAGES[:, :, 26:])))
-    unpaired = subprocess.run(command[:-2], capture_output=True, text=True)
-    assert unpaired.returncode == 2 and "one --out per --window" in unpaired.stderr
+    np.testing.assert_array_equal(np.load(out / "full.npy"), sad.describe(IMAGES[2:]))
+    np.testing.assert_array_equal(np.load(out / "x26-64.npy"), sad.describe(np.ascontiguousarray(IMAGES[2:, :, 26:])))
+    nothing = subprocess.run(command[:-3], capture_output=True, text=True)
+    assert nothing.returncode == 2 and "give at least one --window or --side" in nothing.stderr

@@ -195,3 +195,14 @@ properties:
         items: {type: array, minItems: 1, items: {type: string}}
       adapters: {type: array, minItems: 1, items: {type: string}}
       exclusion_frames: {type: integer, minimum: 0, default: 30, description: "frames closer than this in the sequence are never loop closures"}
+  training:
+    description: >
+      the training data of the adapters that declare a fit stage (a vocabulary, PCA, weights):
+      other traversals of the dataset, never a traversal a case queries
+    type: object
+    additionalProperties: false
+    required: [traversals]
+    properties:
+      name: {type: string, pattern: "^[a-z0-9][a-z0-9+-]*$", description: "the training set's name (default: its traversals joined by '+')"}
+      traversals: {type: array, minItems: 1, items: {type: string}}
+      fps: {oneOf: [{type: number, exclusiveMinimum: 0}, {const: native}], description: "rate of the training frames (default: the benchmark's)"}

@@ -95,15 +95,14 @@ def bundle_inputs(wildcards):
 def cost_runs(wildcards):
     """Per adapter of the benchmark, on the ranked protocol's cases: the benchmark files of its
     match and tile jobs, the cases' query frame tables and, for an adapter with a describe stage,
-    its describe jobs' benchmark files, the frame tables they described with the windows each
-    wrote, and the query side's full-window features (placebench.costs)."""
+    the benchmark files of the describe jobs of the cases' traversals (each once), the folders
+    they wrote, and the first case's query features folder (placebench.costs)."""
     bench = BENCHMARKS[wildcards.benchmark]
     protocol = bench.ranked_protocol()
-    width = bench.frames["width"]
     runs = {}
     for name, spec in zip(bench.adapter_outputs, bench.adapters):
         jobs, queries = [], []
-        describe = {"jobs": [], "frames": [], "features": None} if adapter_is_tiled(spec) else None
+        describe = {"jobs": [], "features": [], "query_features": None} if adapter_is_tiled(spec) else None
         for case in bench.cases():
             if case.protocol != protocol:
                 continue
@@ -113,13 +112,13 @@ def cost_runs(wildcards):
                      for tile in adapter_inputs(job).get("tiles", [])]
             queries.append(f"{case_dir(job)}/query.parquet")
             if describe is not None:
-                describer = describer_name(spec)
-                for side in ("db", "query"):
-                    describe["jobs"].append(
-                        f"logs/benchmarks/features/{bench.name}/{protocol}/{case.pair}/{side}/{describer}.tsv")
-                    describe["frames"].append(
-                        (f"{case_dir(job)}/{side}.parquet", len(side_windows(side, views=VIEWS, width=width))))
-                describe["features"] = f"{features_dir(job)}/query/{describer}"
+                folders = case_features(job)
+                for folder in folders:
+                    if folder not in describe["features"]:
+                        describe["features"].append(folder)
+                        describe["jobs"].append(folder.replace("results/features/", "logs/benchmarks/features/", 1)
+                                                + ".tsv")
+                describe["query_features"] = describe["query_features"] or folders[1]
         runs[name] = {"jobs": jobs, "queries": queries, "describe": describe}
     return runs
 
@@ -129,7 +128,7 @@ def cost_inputs(wildcards):
     for run in cost_runs(wildcards).values():
         inputs += [*run["jobs"], *run["queries"]]
         if run["describe"] is not None:
-            inputs += [*run["describe"]["jobs"], run["describe"]["features"]]
+            inputs += [*run["describe"]["jobs"], *run["describe"]["features"]]
     return inputs
 
 
@@ -271,6 +270,13 @@ def loop_targets(bench):
         for sequence in bench.loop_sequences()
         for spec in bench.loop_closure["adapters"]
     ]
+
+
+def pair_matrix_features(wildcards):
+    """The features folders of a case's database and query traversals, described by ``describer``."""
+    case = BENCHMARKS[wildcards.benchmark].case(wildcards.protocol, wildcards.pair)
+    return [traversal_features(wildcards.benchmark, traversal, case.rate, wildcards.describer)
+            for traversal in (case.db_traversal, case.query_traversal)]
 
 
 def pair_matrix_title(wildcards):

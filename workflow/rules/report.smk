@@ -50,8 +50,8 @@ rule route_map:
 # from the features its describe jobs wrote (placebench.pairmatrix).
 rule pair_matrix:
     input:
-        db="results/features/{benchmark}/{protocol}/{pair}/db/{describer}",
-        query="results/features/{benchmark}/{protocol}/{pair}/query/{describer}",
+        features=pair_matrix_features,
+        sides=case_sides,
         gt="results/cases/{benchmark}/{protocol}/{pair}/gt.parquet",
     output:
         f"{REPORTS}/{{benchmark}}/matrices/{{protocol}}/{{pair}}/{{describer}}.png",
@@ -66,7 +66,7 @@ rule pair_matrix:
     log:
         "logs/matrices/{benchmark}/{protocol}/{pair}/{describer}.log",
     shell:
-        "{params.cli} pair-matrix {params.spec:q} {input.db:q} {input.query:q} {input.gt:q} --out {output:q}"
+        "{params.cli} pair-matrix {params.spec:q} {input.features:q} {input.gt:q} --frames {input.sides:q} --out {output:q}"
         " --title {params.title:q} > {log:q} 2>&1"
 
 

@@ -1,13 +1,15 @@
 # Tiles: the quadratic work of an adapter on a case, a block of database frames against a block
 # of query frames per job (placebench.tiles), compared from the features the describe jobs wrote
-# once per case side, column window and describer (placebench.features; seq(hog) reads hog's).
+# once per traversal, frame rate, column window and describer (placebench.features; seq(hog)
+# reads hog's; each case side takes its frames' rows). An adapter that declares a fit stage is
+# fitted once per benchmark on its training data (placebench.fit) before it describes.
 # The tile plan of a case is a checkpoint: how many tiles there are is known only once the
 # case's frame tables exist.
 import shlex
 import sys
 from functools import cache
 
-from placebench.features import describer_name, describer_spec, feature_file, side_windows
+from placebench.features import describer_name, describer_spec, side_windows
 from placebench.registry import make_adapter, output_name
 from placebench.tiles import is_tiled, read_tile_plan, tile_files
 
@@ -23,6 +25,7 @@ wildcard_constraints:
     col=r"\d+",
     side="db|query",
     describer=_alternatives(describer_name(a) for b in BENCHMARKS.values() for a in b.adapters),
+    training=_alternatives(b.training["name"] for b in BENCHMARKS.values() if b.training),
 
 
 def case_dir(wildcards):
@@ -41,8 +44,9 @@ def tile_plan_of(wildcards):
     ).output[0]
 
 
-def features_dir(wildcards):
-    return f"results/features/{wildcards.benchmark}/{wildcards.protocol}/{wildcards.pair}"
+def traversal_features(benchmark, traversal, rate, describer):
+    """The folder of a describer's features of one traversal at one frame rate."""
+    return f"results/features/{benchmark}/{traversal}/{rate}/{describer}"
 
 
 def frame_width(wildcards):
@@ -50,27 +54,74 @@ def frame_width(wildcards):
 
 
 def case_features(wildcards):
-    """The features folders (database side, query side) the adapter's tiles of a case read."""
+    """The features folders (database traversal, query traversal) the adapter's tiles of a case read."""
+    case = BENCHMARKS[wildcards.benchmark].case(wildcards.protocol, wildcards.pair)
     describer = describer_name(adapter_spec(wildcards))
-    return [f"{features_dir(wildcards)}/{side}/{describer}" for side in ("db", "query")]
+    return [traversal_features(wildcards.benchmark, traversal, case.rate, describer)
+            for traversal in (case.db_traversal, case.query_traversal)]
 
 
-def describe_outputs(wildcards):
-    """window -> features file of every window the views see of the side."""
+def case_sides(wildcards):
+    """The frame tables of a case's database and query sides."""
+    return [f"{case_dir(wildcards)}/{side}.parquet" for side in ("db", "query")]
+
+
+def traversal_sides(bench, traversal, rate):
+    """(case side's frame table, the windows its views see) of every case side that holds frames
+    of ``traversal`` at ``rate``."""
+    width = bench.frames["width"]
+    found = []
+    for case in bench.cases():
+        for side, name in (("db", case.db_traversal), ("query", case.query_traversal)):
+            if name == traversal and case.rate == rate:
+                found.append((f"results/cases/{bench.name}/{case.protocol}/{case.pair}/{side}.parquet",
+                              side_windows(side, views=VIEWS, width=width)))
+    return found
+
+
+def described_sides(wildcards):
     bench = BENCHMARKS[wildcards.benchmark]
-    return {window: feature_file(features_dir(wildcards), side=wildcards.side, describer=wildcards.describer,
-                                 window=window)
-            for window in side_windows(wildcards.side, views=VIEWS, width=bench.frames["width"])}
+    return [side for side, _ in traversal_sides(bench, wildcards.traversal, wildcards.rate)]
 
 
 def describe_arguments(wildcards):
-    return " ".join(f"--window {window} --out {shlex.quote(out)}" for window, out in describe_outputs(wildcards).items())
+    bench = BENCHMARKS[wildcards.benchmark]
+    return " ".join(f"--side {shlex.quote(side)} {','.join(windows)}"
+                    for side, windows in traversal_sides(bench, wildcards.traversal, wildcards.rate))
 
 
 def describer_of(wildcards):
     bench = BENCHMARKS[wildcards.benchmark]
     specs = {describer_name(spec): describer_spec(spec) for spec in bench.adapters}
     return specs[wildcards.describer]
+
+
+@cache
+def describer_fits(spec):
+    return make_adapter(spec).fits
+
+
+def fitted_model(benchmark, describer):
+    """The folder of a describer's model, fitted on the benchmark's training data."""
+    return f"results/models/{benchmark}/{BENCHMARKS[benchmark].training['name']}/{describer}"
+
+
+def describe_inputs(wildcards):
+    """A traversal's frames, the case sides that select them and, for an adapter that fits, its model."""
+    inputs = {"frames": f"results/frames/{wildcards.benchmark}/{wildcards.traversal}/{wildcards.rate}.parquet",
+              "sides": described_sides(wildcards)}
+    if describer_fits(describer_of(wildcards)):
+        inputs["model"] = fitted_model(wildcards.benchmark, wildcards.describer)
+    return inputs
+
+
+def model_argument(wildcards, input):
+    return f"--model {shlex.quote(input.model)}" if "model" in input.keys() else ""
+
+
+def training_frames(wildcards):
+    training = BENCHMARKS[wildcards.benchmark].training
+    return [f"results/frames/{wildcards.benchmark}/{t}/{training['rate']}.parquet" for t in training["traversals"]]
 
 
 def adapter_inputs(wildcards):
@@ -90,30 +141,52 @@ def adapter_inputs(wildcards):
 
 
 def adapter_features_dir(wildcards):
-    """The case's features folder where the match job computes its one tile from features, else None."""
+    """The features folders of the case's traversals where the match job computes its one tile
+    from features, else None."""
     if not adapter_is_tiled(adapter_spec(wildcards)):
         return None
-    return features_dir(wildcards)
+    return case_features(wildcards)
+
+
+rule fit:
+    input:
+        training_frames,
+    output:
+        directory("results/models/{benchmark}/{training}/{describer}"),
+    params:
+        spec=describer_of,
+    threads: 2
+    resources:
+        mem_mb=4000,
+        runtime=60,
+    log:
+        "logs/models/{benchmark}/{training}/{describer}.log",
+    benchmark:
+        "logs/benchmarks/models/{benchmark}/{training}/{describer}.tsv"
+    shell:
+        "{PLACEBENCH_CLI} fit {params.spec:q} {input:q} --out {output:q} > {log:q} 2>&1"
 
 
 rule describe:
     input:
-        frames="results/cases/{benchmark}/{protocol}/{pair}/{side}.parquet",
+        unpack(describe_inputs),
     output:
-        directory("results/features/{benchmark}/{protocol}/{pair}/{side}/{describer}"),
+        directory("results/features/{benchmark}/{traversal}/{rate}/{describer}"),
     params:
         spec=describer_of,
-        windows=describe_arguments,
+        sides=describe_arguments,
+        model=model_argument,
     threads: 2
     resources:
         mem_mb=2000,
         runtime=30,
     log:
-        "logs/features/{benchmark}/{protocol}/{pair}/{side}/{describer}.log",
+        "logs/features/{benchmark}/{traversal}/{rate}/{describer}.log",
     benchmark:
-        "logs/benchmarks/features/{benchmark}/{protocol}/{pair}/{side}/{describer}.tsv"
+        "logs/benchmarks/features/{benchmark}/{traversal}/{rate}/{describer}.tsv"
     shell:
-        "{PLACEBENCH_CLI} describe {params.spec:q} {input.frames:q} {params.windows} > {log:q} 2>&1"
+        "{PLACEBENCH_CLI} describe {params.spec:q} {input.frames:q} --out {output:q} {params.sides} {params.model}"
+        " > {log:q} 2>&1"
 
 
 checkpoint tile_plan:
@@ -138,11 +211,11 @@ rule tile:
     input:
         plan="results/tiles/{benchmark}/{protocol}/{pair}/plan.json",
         features=case_features,
+        sides=case_sides,
     output:
         temp("results/tiles/{benchmark}/{protocol}/{pair}/{adapter}/r{row}-c{col}.npy"),
     params:
         spec=adapter_spec,
-        features=features_dir,
         width=frame_width,
     threads: 2
     resources:
@@ -153,6 +226,7 @@ rule tile:
     benchmark:
         "logs/benchmarks/tiles/{benchmark}/{protocol}/{pair}/{adapter}/r{row}-c{col}.tsv"
     shell:
-        "{TILES_CLI} tile {params.spec:q} {input.plan:q} --features {params.features:q} --width {params.width}"
+        "{TILES_CLI} tile {params.spec:q} {input.plan:q} --features {input.features:q} --frames {input.sides:q}"
+        " --width {params.width}"
         " --row {wildcards.row} --col {wildcards.col} --out {output:q}"
         " --case {wildcards.benchmark}/{wildcards.protocol}/{wildcards.pair} > {log:q} 2>&1"
