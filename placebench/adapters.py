@@ -24,13 +24,16 @@ Two kinds exist:
   whose compare is its ``distance_matrix``. Any descriptor adapter with the nearest search runs
   under the sequence search as ``seq(<variant>)``.
 
-Images are always grey ``uint8`` arrays of shape ``(N, H, W)``; adapters never modify them.
+Images are grey ``uint8`` arrays of shape ``(N, H, W)`` at the benchmark's frame size, unless
+the adapter declares another :class:`Input` (a size, colour: ``(N, H, W, 3)`` RGB), for which the
+frames are extracted once per traversal; adapters never modify them.
 """
 
 from __future__ import annotations
 
 import abc
 import dataclasses
+import re
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -38,6 +41,44 @@ import numpy as np
 
 if TYPE_CHECKING:
     from placebench.seqslam.search import SequenceParams
+
+
+@dataclass(frozen=True)
+class Input:
+    """The images an adapter describes: ``width`` x ``height`` pixels (None: the benchmark's frame
+    size) in grey, or in colour (RGB, a last axis of 3). The default is the benchmark's frames."""
+
+    width: int | None = None
+    height: int | None = None
+    colour: bool = False
+
+    def __post_init__(self) -> None:
+        if (self.width is None) != (self.height is None) or any(
+                v is not None and (not isinstance(v, int) or v < 1) for v in (self.width, self.height)):
+            raise ValueError(f"an input gives both width and height as positive integers, or neither: {self}")
+
+    def size(self, frames: tuple[int, int]) -> tuple[int, int]:
+        """(width, height) of this input for a benchmark whose frames are ``frames`` (width, height)."""
+        return (self.width, self.height) if self.width is not None else tuple(frames)
+
+    def name(self, frames: tuple[int, int]) -> str | None:
+        """The input's file-name token (``128x64-rgb``), None where it is the benchmark's own frames."""
+        width, height = self.size(frames)
+        if (width, height) == tuple(frames) and not self.colour:
+            return None
+        return f"{width}x{height}-{'rgb' if self.colour else 'grey'}"
+
+    @classmethod
+    def from_name(cls, name: str) -> "Input":
+        """Inverse of :meth:`name`; ``ValueError`` for a name that is not ``<W>x<H>-rgb|grey``."""
+        found = re.fullmatch(r"(\d+)x(\d+)-(rgb|grey)", name)
+        if not found:
+            raise ValueError(f"not an input name: {name!r} (expected <width>x<height>-rgb or -grey)")
+        return cls(int(found[1]), int(found[2]), found[3] == "rgb")
+
+
+#: The benchmark's frames, grey: what every adapter sees unless it declares otherwise.
+DEFAULT_INPUT = Input()
 
 
 @dataclass(frozen=True)
@@ -98,6 +139,9 @@ class Matcher(abc.ABC):
     #: The smallest images, (width, height) in pixels, the method can match. A view of a case with
     #: smaller images (a viewpoint-test crop) is not run for it, and the adapter is not ranked.
     min_size: ClassVar[tuple[int, int]] = (1, 1)
+    #: The images the adapter describes (its describe stage; a matcher's ``match`` always gets the
+    #: benchmark's grey frames).
+    input: ClassVar[Input] = DEFAULT_INPUT
 
     def __init__(self, params: Any = None, /, **overrides: Any) -> None:
         base = params if params is not None else self.Params()

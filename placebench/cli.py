@@ -180,6 +180,9 @@ def add_describe_parser(commands) -> None:
                           help="columns to keep over every frame: full or xL-R for columns L..R-1 (0-based); repeatable")
     describe.add_argument("--side", action="append", nargs=2, default=[], metavar=("SIDE", "WINDOWS"),
                           help="a case side's frame table and the comma-separated windows it sees; repeatable")
+    describe.add_argument("--columns-of", type=int, metavar="WIDTH",
+                          help="the width of the frames the windows' columns count (default: FRAMES' width); frames "
+                               "of another width are cut at the same places, scaled")
     describe.add_argument("--model", type=Path, metavar="MODEL_DIR",
                           help="the model the adapter's fit job wrote (for an adapter that declares a fit stage)")
 
@@ -190,7 +193,8 @@ def run_describe(args: argparse.Namespace) -> int:
     sides = [(Path(side), [w for w in windows.split(",") if w]) for side, windows in args.side]
     if not args.window and not sides:
         raise CommandError("give at least one --window or --side")
-    describe_frames(args.adapter, args.frames, out=args.out, windows=args.window, sides=sides, model=args.model)
+    describe_frames(args.adapter, args.frames, out=args.out, windows=args.window, sides=sides, model=args.model,
+                    columns_of=args.columns_of)
     print(f"{PROG} describe: features of {args.frames} written to {args.out}")
     return 0
 

@@ -56,6 +56,14 @@ def window_columns(name: str) -> tuple[int, int] | None:
     return int(found["left"]), int(found["right"])
 
 
+def input_columns(columns: tuple[int, int] | None, *, width: int, input_width: int) -> tuple[int, int] | None:
+    """Columns ``L .. R-1`` of frames ``width`` wide, in frames of the same images ``input_width``
+    wide (an adapter's declared input): each edge scaled and rounded to the nearest column."""
+    if columns is None or input_width == width:
+        return columns
+    return int(round(columns[0] * input_width / width)), int(round(columns[1] * input_width / width))
+
+
 def view_windows(name: str, *, width: int) -> tuple[str, str]:
     """(database window, query window) of view ``name`` for images ``width`` columns wide."""
     spec = view(name, width=width)
@@ -142,7 +150,8 @@ def positions_of(index: np.ndarray, wanted: np.ndarray, *, source: str | Path, t
 
 
 def describe_frames(describer: str, frames: str | Path, *, out: str | Path, windows: Sequence[str] = (),
-                    sides: Sequence[tuple[str | Path, Sequence[str]]] = (), model: str | Path | None = None) -> None:
+                    sides: Sequence[tuple[str | Path, Sequence[str]]] = (), model: str | Path | None = None,
+                    columns_of: int | None = None) -> None:
     """Describe the frames of a traversal's frame table through column windows and write each
     window's features, frame indices and provenance into the folder ``out`` (the describe job).
 
@@ -150,6 +159,9 @@ def describe_frames(describer: str, frames: str | Path, *, out: str | Path, wind
     names a case side's frame table (a selection of ``frames``' rows) and the windows it sees:
     a window is described over the frames of the sides that see it, in ``frames``' order. An
     adapter that must be fitted needs ``model``, the folder its fit job wrote (:mod:`placebench.fit`).
+    Windows name columns of frames ``columns_of`` wide (default: ``frames``' width); frames of an
+    input of another width (an adapter's declared :class:`~placebench.adapters.Input`) are cut at
+    the same places, scaled (:func:`input_columns`).
     """
     from placebench.frametable import read_frame_table
     from placebench.registry import make_adapter
@@ -179,22 +191,26 @@ def describe_frames(describer: str, frames: str | Path, *, out: str | Path, wind
             if window in windows:
                 continue
             chosen[window] = positions if window not in chosen else np.union1d(chosen[window], positions)
+    width = columns_of or table.width
+    cuts = {}
     for window in chosen:
         try:
             columns = window_columns(window)
         except ValueError as exc:
             raise InputError(out, str(exc)) from None
-        if columns is not None and columns[1] > table.width:
-            raise InputError(frames, f"window {window} exceeds the image width {table.width}")
+        if columns is not None and columns[1] > width:
+            raise InputError(frames, f"window {window} exceeds the image width {width}")
+        cuts[window] = input_columns(columns, width=width, input_width=table.width)
     Path(out).mkdir(parents=True, exist_ok=True)
     for window, positions in chosen.items():
         positions = np.arange(len(table)) if positions is None else np.unique(positions)
         images = read_only(table.images[positions])
-        columns = window_columns(window)
+        columns = cuts[window]
         if columns is not None:
             images = images[:, :, columns[0]:columns[1]]
+        scaled = {"input_columns": list(columns)} if columns is not None and width != table.width else {}
         _write_features(adapter, describer, images, index=index[positions],
-                        provenance={**provenance, "frames": str(frames), "window": window,
+                        provenance={**provenance, "frames": str(frames), "window": window, **scaled,
                                     "sides": [str(side) for side, seen in sides if window in seen]},
                         out=feature_file(out, window=window))
 

@@ -173,9 +173,11 @@ def extract_frames(
     *,
     fps: float | None = 1.0,
     size: tuple[int, int] | None = (64, 32),
+    colour: bool = False,
     progress: bool = False,
 ) -> FrameTable:
-    """Extract grey frames from the first video stream of ``video``, as the paper did.
+    """Extract grey frames (or, with ``colour``, RGB frames) from the first video stream of
+    ``video``, as the paper did.
 
     Parameters
     ----------
@@ -186,7 +188,8 @@ def extract_frames(
 
     Returns
     -------
-    FrameTable with ``images`` uint8 (N, height, width), ``frame_index`` int64 (N,) = 0..N-1 in
+    FrameTable with ``images`` uint8 (N, height, width) (colour: (N, height, width, 3)),
+    ``frame_index`` int64 (N,) = 0..N-1 in
     extraction order, ``timestamp_s`` float64 (N,) = source presentation time in seconds,
     ``source_sha256`` (N,) and the recipe (options, FFmpeg version, checksum).
 
@@ -198,7 +201,8 @@ def extract_frames(
     info = probe_video(video)
     path = Path(video)
     width, height = (int(size[0]), int(size[1])) if size is not None else (info.width, info.height)
-    output_options: dict[str, Any] = {**options, "vf": GREY_FILTER, "f": "rawvideo", "pix_fmt": "rgb24"}
+    output_options: dict[str, Any] = {**options, **({} if colour else {"vf": GREY_FILTER}), "f": "rawvideo",
+                                      "pix_fmt": "rgb24"}
     if size is not None:
         output_options["s"] = f"{width}x{height}"
     with tempfile.TemporaryDirectory(prefix="placebench-frames-") as tmp:
@@ -211,7 +215,7 @@ def extract_frames(
         )
         bar = tqdm(total=_expected_frames(info, fps), unit="frame", desc=path.name, disable=not progress)
         with bar:
-            chunks, returncode, errors = _read_grey_frames(command, path, width, height, bar)
+            chunks, returncode, errors = _read_grey_frames(command, path, width, height, bar, colour=colour)
         stats = stats_path.read_text() if stats_path.exists() else ""
 
     if "Unrecognized option" in errors:
@@ -239,10 +243,10 @@ def extract_frames(
         "paper_command": PAPER_COMMAND,
         "fps": float(fps) if fps is not None else None,
         "size": [int(width), int(height)] if size is not None else None,
-        "filter": GREY_FILTER,
+        "filter": None if colour else GREY_FILTER,
         "ffmpeg_output_options": {key: output_options[key] for key in sorted(output_options)},
         "stream": "0:V:0",
-        "pixel_route": "rawvideo rgb24 (what the PNG encoder receives) -> grey by OpenCV RGB2GRAY",
+        "pixel_route": "rawvideo rgb24 (what the PNG encoder receives)" + ("" if colour else " -> grey by OpenCV RGB2GRAY"),
         "timestamps": "source presentation time of each selected frame, seconds from the start of the file",
         "source": str(video),
         "source_sha256": digest,
@@ -259,11 +263,13 @@ def extract_frames(
 
 
 def _read_grey_frames(
-    command: list[str], path: Path, width: int, height: int, bar: tqdm
+    command: list[str], path: Path, width: int, height: int, bar: tqdm, *, colour: bool = False
 ) -> tuple[list[np.ndarray], int, str]:
-    """Run FFmpeg, reading rgb24 frames from its stdout in batches and converting them to grey.
+    """Run FFmpeg, reading rgb24 frames from its stdout in batches and converting them to grey
+    (unless ``colour``).
 
-    Returns the grey batches (each uint8 (k, height, width)), FFmpeg's exit status and its errors.
+    Returns the batches (each uint8 (k, height, width), colour (k, height, width, 3)), FFmpeg's
+    exit status and its errors.
     """
     frame_bytes = width * height * 3
     chunks: list[np.ndarray] = []
@@ -274,7 +280,8 @@ def _read_grey_frames(
                 if len(block) % frame_bytes:
                     raise InputError(path, "FFmpeg stopped in the middle of a frame")
                 rgb = np.frombuffer(block, np.uint8).reshape(-1, width, 3)
-                chunks.append(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).reshape(-1, height, width))
+                chunks.append(rgb.reshape(-1, height, width, 3).copy() if colour
+                              else cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).reshape(-1, height, width))
                 bar.update(len(chunks[-1]))
             bar.total = bar.n
         finally:

@@ -7,10 +7,12 @@ Columns:
 - ``timestamp_s`` (float64): time of the frame in seconds from the start of the traversal
   (NaN where unknown, e.g. an image folder without timestamps).
 - ``source_sha256`` (string): SHA-256 of the source file the frame came from.
-- ``pixels`` (fixed-size binary of ``height * width`` bytes): the grey image, row-major, uint8.
+- ``pixels`` (fixed-size binary of ``height * width`` bytes, or ``height * width * 3`` for colour):
+  the grey image, or its RGB pixels, row-major, uint8.
 
-Schema metadata under the key ``placebench`` (JSON) holds ``width``, ``height`` and the
-``recipe`` that produced the table (source path, extraction options).
+Schema metadata under the key ``placebench`` (JSON) holds ``width``, ``height``, ``channels``
+(only for colour frames: 3) and the ``recipe`` that produced the table (source path, extraction
+options).
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ class FrameTable:
 
     Attributes
     ----------
-    images : ndarray of uint8, shape (N, H, W)
+    images : ndarray of uint8, shape (N, H, W) (grey) or (N, H, W, 3) (colour, RGB)
     frame_index : ndarray of int64, shape (N,)
     timestamp_s : ndarray of float64, shape (N,)
     source_sha256 : ndarray of str, shape (N,)
@@ -52,8 +54,9 @@ class FrameTable:
 
     def __post_init__(self) -> None:
         n = len(self.images)
-        if self.images.ndim != 3 or self.images.dtype != np.uint8:
-            raise ValueError("images must be uint8 of shape (N, H, W)")
+        colour = self.images.ndim == 4 and self.images.shape[3] == 3
+        if not (self.images.ndim == 3 or colour) or self.images.dtype != np.uint8:
+            raise ValueError("images must be uint8 of shape (N, H, W) or (N, H, W, 3)")
         for name in ("frame_index", "timestamp_s", "source_sha256"):
             if len(getattr(self, name)) != n:
                 raise ValueError(f"{name} has {len(getattr(self, name))} entries for {n} images")
@@ -92,9 +95,10 @@ def sha256_file(path: str | Path, chunk: int = 1 << 20) -> str:
 
 def write_frame_table(table: FrameTable, path: str | Path) -> None:
     """Write ``table`` to ``path`` (Parquet) atomically."""
-    n, h, w = table.images.shape
+    n, h, w = table.images.shape[:3]
+    channels = table.images.shape[3] if table.images.ndim == 4 else 1
     pixels = pa.FixedSizeBinaryArray.from_buffers(
-        pa.binary(h * w), n, [None, pa.py_buffer(np.ascontiguousarray(table.images).tobytes())]
+        pa.binary(h * w * channels), n, [None, pa.py_buffer(np.ascontiguousarray(table.images).tobytes())]
     )
     arrow = pa.table(
         {
@@ -104,7 +108,7 @@ def write_frame_table(table: FrameTable, path: str | Path) -> None:
             "pixels": pixels,
         }
     )
-    meta = {"width": w, "height": h, "recipe": table.recipe}
+    meta = {"width": w, "height": h, "recipe": table.recipe, **({"channels": channels} if channels != 1 else {})}
     arrow = arrow.replace_schema_metadata({METADATA_KEY: json.dumps(meta, sort_keys=True).encode()})
     with atomic_path(path) as tmp:
         pq.write_table(arrow, tmp, compression="zstd")
@@ -121,13 +125,14 @@ def read_frame_table(path: str | Path) -> FrameTable:
     if raw_meta is None:
         raise InputError(path, "Parquet file has no placebench frame-table metadata")
     meta = json.loads(raw_meta)
-    h, w = int(meta["height"]), int(meta["width"])
+    h, w, channels = int(meta["height"]), int(meta["width"]), int(meta.get("channels", 1))
     column = arrow.column("pixels").combine_chunks()
     n = len(column)
     buffer = column.buffers()[1]
-    images = np.frombuffer(buffer, dtype=np.uint8, count=n * h * w, offset=column.offset * h * w)
+    size = h * w * channels
+    images = np.frombuffer(buffer, dtype=np.uint8, count=n * size, offset=column.offset * size)
     return FrameTable(
-        images=images.reshape(n, h, w).copy(),
+        images=images.reshape((n, h, w) if channels == 1 else (n, h, w, channels)).copy(),
         frame_index=arrow.column("frame_index").to_numpy().astype(np.int64),
         timestamp_s=arrow.column("timestamp_s").to_numpy().astype(np.float64),
         source_sha256=np.asarray(arrow.column("source_sha256").to_pylist(), dtype=object),

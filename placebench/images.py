@@ -73,6 +73,17 @@ def image_files(folder: str | Path, *, order: str = "number") -> list[Path]:
     return [numbered[n] for n in sorted(numbered)]
 
 
+def decode_colour(data: bytes, path: str | Path) -> np.ndarray:
+    """Decode PNG or JPEG bytes to an RGB uint8 image (H, W, 3) (grey images get three equal
+    channels); InputError naming ``path`` if unreadable."""
+    if not data:
+        raise InputError(path, "is an empty file (0 bytes), not an image")
+    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    if image is None:
+        raise InputError(path, "is not a readable PNG or JPEG image")
+    return np.ascontiguousarray(image[:, :, ::-1])
+
+
 def decode_grey(data: bytes, path: str | Path) -> np.ndarray:
     """Decode PNG or JPEG bytes to a grey uint8 image (H, W); InputError naming ``path`` if unreadable."""
     if not data:
@@ -106,18 +117,20 @@ def resize(images: np.ndarray, *, size: tuple[int, int] = SIZE) -> np.ndarray:
 
     Parameters
     ----------
-    images : ndarray of uint8, shape (N, H, W)
+    images : ndarray of uint8, shape (N, H, W), or (N, H, W, 3) for RGB frames
     size : (width, height) of the result.
 
     Returns
     -------
-    ndarray of uint8, shape (N, height, width)
+    ndarray of uint8, shape (N, height, width) (RGB: (N, height, width, 3))
     """
-    count, height, width = images.shape
+    count, height, width = images.shape[:3]
+    channels = images.shape[3] if images.ndim == 4 else 1
+    pix_fmt = "gray" if channels == 1 else "rgb24"
     out_w, out_h = size
     stream = (
-        ffmpeg.input("pipe:", format="rawvideo", pix_fmt="gray", s=f"{width}x{height}")
-        .output("pipe:", format="rawvideo", pix_fmt="gray", s=f"{out_w}x{out_h}")
+        ffmpeg.input("pipe:", format="rawvideo", pix_fmt=pix_fmt, s=f"{width}x{height}")
+        .output("pipe:", format="rawvideo", pix_fmt=pix_fmt, s=f"{out_w}x{out_h}")
         .global_args("-hide_banner", "-nostdin", "-loglevel", "error")
     )
     try:
@@ -129,16 +142,18 @@ def resize(images: np.ndarray, *, size: tuple[int, int] = SIZE) -> np.ndarray:
         )
     except ffmpeg.Error as exc:
         raise RuntimeError(f"FFmpeg could not resize the frames: {exc.stderr.decode(errors='replace').strip()}") from exc
-    if len(stdout) != count * out_w * out_h:
+    if len(stdout) != count * out_w * out_h * channels:
         raise RuntimeError(f"FFmpeg returned {len(stdout)} bytes for {count} frames of {out_w}x{out_h}")
-    return np.frombuffer(stdout, np.uint8).reshape(count, out_h, out_w).copy()
+    shape = (count, out_h, out_w) if channels == 1 else (count, out_h, out_w, channels)
+    return np.frombuffer(stdout, np.uint8).reshape(shape).copy()
 
 
 def read_image_folder(
     folder: str | Path, *, crop: tuple[int, int, int, int] | None = None, size: tuple[int, int] = SIZE,
-    order: str = "number",
+    order: str = "number", colour: bool = False,
 ) -> FrameTable:
-    """Read every PNG/JPEG image of ``folder`` as grey frames of ``size`` (width, height).
+    """Read every PNG/JPEG image of ``folder`` as grey frames (with ``colour``, RGB frames) of
+    ``size`` (width, height).
 
     Parameters
     ----------
@@ -146,6 +161,7 @@ def read_image_folder(
     crop : optional ``(x1, y1, x2, y2)``, 1-based and inclusive, applied after the resize.
     size : (width, height) to resize to when the images have another size.
     order : ``"number"`` (frame-number order, see :func:`image_files`) or ``"name"`` (file-name order).
+    colour : keep the RGB pixels (uint8 (N, h, w, 3)) instead of making them grey.
 
     Returns
     -------
@@ -163,9 +179,9 @@ def read_image_folder(
             data = path.read_bytes()
         except OSError as exc:
             raise InputError(path, f"cannot be read ({exc.strerror or exc})") from exc
-        image = decode_grey(data, path)
+        image = decode_colour(data, path) if colour else decode_grey(data, path)
         if frames and image.shape != frames[0].shape:
-            h0, w0 = frames[0].shape
+            h0, w0 = frames[0].shape[:2]
             raise InputError(
                 path, f"is {image.shape[1]}x{image.shape[0]} but {files[0].name} is {w0}x{h0}; all images of a folder must have one size"
             )
@@ -184,7 +200,8 @@ def read_image_folder(
     recipe = {
         "source": str(folder),
         "files": len(files),
-        "grey": f"rgb2gray weights {list(RGB2GRAY_WEIGHTS)}, rounded half away from zero",
+        **({"colour": "RGB as decoded by OpenCV"} if colour else
+           {"grey": f"rgb2gray weights {list(RGB2GRAY_WEIGHTS)}, rounded half away from zero"}),
         "original_size": list(original),
         "resize": None if original == tuple(size) else {"to": list(size), "tool": "ffmpeg", "scaler": "default (bicubic)"},
         "crop": None if crop is None else [int(v) for v in crop],

@@ -48,18 +48,26 @@ def read_table_metadata(path: str | Path) -> dict:
 # -- frames --------------------------------------------------------------------------------------
 
 
-def extract_traversal(bench: Benchmark, traversal: str, rate: str, *, data_dir: str | Path, out: str | Path) -> None:
-    """Frames of one traversal at ``rate`` (e.g. ``1fps``), as a frame table."""
+def extract_traversal(bench: Benchmark, traversal: str, rate: str, *, data_dir: str | Path, out: str | Path,
+                      input: str | None = None) -> None:
+    """Frames of one traversal at ``rate`` (e.g. ``1fps``), as a frame table: the benchmark's grey
+    frames, or those of the input an adapter declares (``input``, e.g. ``128x64-rgb``,
+    :class:`placebench.adapters.Input`)."""
+    from placebench.adapters import DEFAULT_INPUT, Input
+
     spec = bench.traversals[traversal]
-    size = (bench.frames["width"], bench.frames["height"])
+    wanted = DEFAULT_INPUT if input is None else Input.from_name(input)
+    size = wanted.size((bench.frames["width"], bench.frames["height"]))
+    colour = {"colour": True} if wanted.colour else {}
     if "video" in spec:
         from placebench.frames import extract_frames
 
-        table = extract_frames(Path(data_dir) / spec["video"], fps=fps_of(rate), size=size, progress=True)
+        table = extract_frames(Path(data_dir) / spec["video"], fps=fps_of(rate), size=size, progress=True, **colour)
     else:
         from placebench.images import read_image_folder
 
-        table = read_image_folder(Path(data_dir) / spec["images"], size=size, order=spec.get("order", "number"))
+        table = read_image_folder(Path(data_dir) / spec["images"], size=size, order=spec.get("order", "number"),
+                                  **colour)
     write_frame_table(table, out)
 
 
@@ -284,7 +292,7 @@ def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: 
     ``case`` (e.g. ``embedded/seasons/summer-winter``) and the view, and writes nothing.
     """
     from placebench.tiles import (
-        case_features, match_case, match_case_features, read_case_plan, read_tile_plan, view_not_possible,
+        case_features, match_case, match_case_features, read_case_plan, read_tile_plan, view_cannot_match,
     )
     from placebench.validation import check_matches, guard, read_only
 
@@ -293,8 +301,7 @@ def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: 
     names = list(views)
     db_table, query_table = read_frame_table(db), read_frame_table(query)
     impossible = {name: reason for name in names
-                  if (reason := view_not_possible(adapter, *apply_view(db_table.images[:1], query_table.images[:1],
-                                                                       name)))}
+                  if (reason := view_cannot_match(adapter, name, width=db_table.width, height=db_table.height))}
     if plan is not None and tiles:
         tile_plan = read_tile_plan(plan)
         if len(tiles) != len(tile_plan.tiles):

@@ -70,6 +70,7 @@ class SequenceMatcher(DescriptorAdapter):
         self.name = f"seq({inner.name})"
         self.label = f"seq({inner.label})"
         self.fits = inner.fits
+        self.input = inner.input
 
     @property
     def search(self) -> SequenceSearch:

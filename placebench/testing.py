@@ -8,8 +8,9 @@ Use it from a test suite::
 
 Each check raises ``AssertionError`` with a message saying what is wrong. A
 :class:`~placebench.adapters.DescriptorAdapter` has every stage it declares checked on its own
-(:func:`check_stages`): fit, describe (one row per image, each row depending on its image alone),
-compare (float32 blocks equal to the blocks of the whole matrix) and its search.
+(:func:`check_stages`): fit (:func:`check_fit`: deterministic, inputs unchanged, describe refused
+before it, its model restored by ``load_model``), describe (one row per image, each row depending
+on its image alone), compare (float32 blocks equal to the blocks of the whole matrix) and its search.
 """
 
 from __future__ import annotations
@@ -77,6 +78,44 @@ def training_images(*, height: int, width: int, n: int = 24) -> np.ndarray:
     """Training images for :meth:`~placebench.adapters.DescriptorAdapter.fit`: a route of their own
     (never the images the contract then matches)."""
     return synthetic_route(n, height=height, width=width, seed=7)
+
+
+def check_fit(cls: type[DescriptorAdapter], *, height: int = 32, width: int = 64) -> None:
+    """The fit stage of the default variant of ``cls`` (which declares ``fits``):
+
+    - describe before fit (or load_model) is refused with an exception;
+    - fit leaves its training images unchanged, and ``fitted_model`` gives named numeric arrays;
+    - two fits on the same images give the same arrays (deterministic);
+    - a new instance given those arrays (read-only) by ``load_model`` describes as the fitted one.
+    """
+    from placebench.fit import _checked_model
+    from placebench.validation import read_only
+
+    training = training_images(height=height, width=width)
+    images = synthetic_route(9, height=height, width=width, seed=5)
+    try:
+        cls().describe(images)
+    except Exception:  # any refusal will do, as long as nothing is described
+        pass
+    else:
+        raise AssertionError(f"{cls.__name__}.describe() ran before fit(): it must refuse to describe unfitted")
+    copy = training.copy()
+    fitted = cls()
+    try:
+        fitted.fit(training)
+        model = _checked_model(fitted.fitted_model(), describer=cls.name)
+    except Exception as exc:
+        raise AssertionError(f"fit() or fitted_model() raised {type(exc).__name__}: {exc}") from exc
+    _unchanged([training], [copy], "fit")
+    again = cls()
+    again.fit(training.copy())
+    second = again.fitted_model()
+    assert sorted(second) == sorted(model) and all(np.array_equal(second[k], model[k]) for k in model), (
+        "fit() is not deterministic: two fits on the same images give different models")
+    loaded = cls()
+    loaded.load_model({name: read_only(array.copy()) for name, array in model.items()})
+    assert np.array_equal(loaded.describe(images), fitted.describe(images)), (
+        "an instance given the fitted model by load_model() describes otherwise than the fitted instance")
 
 
 def check_stages(adapter: DescriptorAdapter, db: np.ndarray, query: np.ndarray) -> np.ndarray:
@@ -174,6 +213,8 @@ def check_adapter(cls: type[Matcher], *, n_db: int = 40, n_query: int = 33, min_
     half of the queries matched, and at least ``min_accuracy`` of the matches right.
     """
     check_class(cls)
+    if issubclass(cls, DescriptorAdapter) and cls.fits:
+        check_fit(cls)
     adapter = cls()
     for db, query, picks in contract_image_sets(n_db=n_db, n_query=n_query):
         height, width = db.shape[1:]

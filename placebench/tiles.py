@@ -232,6 +232,22 @@ def compare_tile(adapter: Matcher, features: Mapping[str, tuple[np.ndarray, np.n
     return out
 
 
+def view_cannot_match(adapter: Matcher, name: str, *, width: int, height: int) -> str | None:
+    """Why ``adapter`` cannot match view ``name`` of frames ``width`` x ``height``, seen as the
+    input it declares (:class:`~placebench.adapters.Input`); None if it can."""
+    from placebench.features import input_columns
+    from placebench.views import view
+
+    input_width, input_height = adapter.input.size((width, height))
+    spec = view(name, width=width)
+    for columns in (spec.db_columns, spec.query_columns):
+        cut = input_columns(columns, width=width, input_width=input_width)
+        reason = adapter.cannot_match(input_width if cut is None else cut[1] - cut[0], input_height)
+        if reason:
+            return reason
+    return None
+
+
 def view_not_possible(adapter: Matcher, db: np.ndarray, query: np.ndarray) -> str | None:
     """Why ``adapter`` cannot match the images of a view (shapes (N, H, W)); None if it can."""
     return adapter.cannot_match(db.shape[2], db.shape[1]) or adapter.cannot_match(query.shape[2], query.shape[1])

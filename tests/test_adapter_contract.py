@@ -250,6 +250,48 @@ class _Projected(_Pixels):
     def describe(self, images):
         return super().describe(images) - self.mean
 
+    def fitted_model(self):
+        return {"mean": self.mean}
+
+    def load_model(self, model):
+        self.mean = model["mean"]
+
+
+class _DescribesUnfitted(_Projected):
+    name = "describesunfitted"
+    variants = {"describesunfitted": {}}
+    mean = np.float32(0)
+
+
+class _RandomFit(_Projected):
+    name = "randomfit"
+    variants = {"randomfit": {}}
+
+    def fit(self, training_images):
+        super().fit(training_images)
+        self.mean = self.mean + np.random.default_rng().random(self.mean.shape, np.float32)
+
+
+class _ForgetsModel(_Projected):
+    name = "forgetsmodel"
+    variants = {"forgetsmodel": {}}
+
+    def load_model(self, model):
+        self.mean = np.zeros_like(model["mean"])
+
+
+@pytest.mark.parametrize(
+    "cls, message",
+    [
+        (_DescribesUnfitted, r"describe\(\) ran before fit\(\)"),
+        (_RandomFit, "fit\\(\\) is not deterministic"),
+        (_ForgetsModel, "given the fitted model by load_model\\(\\) describes otherwise"),
+    ],
+)
+def test_kit_checks_the_fit_stage(cls, message):
+    with pytest.raises(AssertionError, match=message):
+        check_adapter(cls)
+
 
 def test_kit_fits_an_adapter_that_declares_fit_on_training_images_of_their_own():
     from placebench.testing import contract_image_sets
@@ -273,7 +315,7 @@ def test_a_fitted_adapter_is_refused_by_the_workflow_until_definitions_name_trai
     registry().variants["projected"] = (_Projected, {})
     try:
         with pytest.raises(AdapterError, match="must be fitted on training images"):
-            describe_frames("projected", tmp_path / "db.parquet", outputs={"full": tmp_path / "f.npy"})
+            describe_frames("projected", tmp_path / "db.parquet", out=tmp_path / "f", windows=["full"])
     finally:
         del registry().variants["projected"]
-    assert not (tmp_path / "f.npy").exists()
+    assert not (tmp_path / "f").exists()

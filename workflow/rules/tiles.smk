@@ -86,8 +86,9 @@ def described_sides(wildcards):
 
 def describe_arguments(wildcards):
     bench = BENCHMARKS[wildcards.benchmark]
-    return " ".join(f"--side {shlex.quote(side)} {','.join(windows)}"
-                    for side, windows in traversal_sides(bench, wildcards.traversal, wildcards.rate))
+    sides = " ".join(f"--side {shlex.quote(side)} {','.join(windows)}"
+                     for side, windows in traversal_sides(bench, wildcards.traversal, wildcards.rate))
+    return f"{sides} --columns-of {bench.frames['width']}"
 
 
 def describer_of(wildcards):
@@ -101,6 +102,15 @@ def describer_fits(spec):
     return make_adapter(spec).fits
 
 
+@cache
+def input_frames(benchmark, traversal, rate, spec):
+    """The frame table of a traversal at ``rate`` in the input the adapter ``spec`` declares: the
+    benchmark's frames, or ``<rate>-<input>.parquet`` (placebench.adapters.Input)."""
+    bench = BENCHMARKS[benchmark]
+    name = make_adapter(spec).input.name((bench.frames["width"], bench.frames["height"]))
+    return f"results/frames/{benchmark}/{traversal}/{rate}{'' if name is None else '-' + name}.parquet"
+
+
 def fitted_model(benchmark, describer):
     """The folder of a describer's model, fitted on the benchmark's training data."""
     return f"results/models/{benchmark}/{BENCHMARKS[benchmark].training['name']}/{describer}"
@@ -108,7 +118,7 @@ def fitted_model(benchmark, describer):
 
 def describe_inputs(wildcards):
     """A traversal's frames, the case sides that select them and, for an adapter that fits, its model."""
-    inputs = {"frames": f"results/frames/{wildcards.benchmark}/{wildcards.traversal}/{wildcards.rate}.parquet",
+    inputs = {"frames": input_frames(wildcards.benchmark, wildcards.traversal, wildcards.rate, describer_of(wildcards)),
               "sides": described_sides(wildcards)}
     if describer_fits(describer_of(wildcards)):
         inputs["model"] = fitted_model(wildcards.benchmark, wildcards.describer)
@@ -121,7 +131,8 @@ def model_argument(wildcards, input):
 
 def training_frames(wildcards):
     training = BENCHMARKS[wildcards.benchmark].training
-    return [f"results/frames/{wildcards.benchmark}/{t}/{training['rate']}.parquet" for t in training["traversals"]]
+    return [input_frames(wildcards.benchmark, t, training["rate"], describer_of(wildcards))
+            for t in training["traversals"]]
 
 
 def adapter_inputs(wildcards):
