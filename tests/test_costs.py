@@ -72,3 +72,23 @@ def test_encode_time_is_per_described_frame(tmp_path):
 def test_the_cpu_model_is_named():
     model = cpu_model()
     assert isinstance(model, str) and model.strip() and model != "unknown"
+
+
+def test_the_frames_a_describe_job_described_are_counted_over_its_windows(tmp_path):
+    from placebench.costs import described_frames
+    from placebench.features import describe_frames
+    from placebench.frametable import FrameTable, write_frame_table
+    from placebench.testing import synthetic_route
+
+    def table(path, images, index):
+        n = len(images)
+        write_frame_table(FrameTable(images, np.asarray(index), np.zeros(n), np.array(["x"] * n, dtype=object)), path)
+        return path
+
+    images = synthetic_route(10)
+    traversal = table(tmp_path / "t.parquet", images, np.arange(10))
+    db = table(tmp_path / "db.parquet", images[:6], np.arange(6))
+    query = table(tmp_path / "q.parquet", images[4:], np.arange(4, 10))
+    describe_frames("sad", traversal, out=tmp_path / "f", sides=[(db, ["full", "x0-38"]), (query, ["full", "x26-64"])])
+    # full: the union of both sides (10 frames); x0-38: the database's 6; x26-64: the query's 6
+    assert described_frames(tmp_path / "f") == 10 + 6 + 6

@@ -33,33 +33,49 @@ def test_cells_are_the_means_of_their_runs_whatever_the_block(block_rows):
     assert pooled[2, 0] == pytest.approx(full[5:7, 0:2].mean())
 
 
-def _features(folder, array):
-    folder.mkdir(parents=True)
-    np.save(folder / "full.npy", array)
-    return folder
+def _table(path, images, index):
+    from placebench.frametable import FrameTable, write_frame_table
+
+    n = len(images)
+    write_frame_table(FrameTable(images, np.asarray(index), np.arange(n, dtype=float), np.array(["x"] * n, dtype=object)),
+                      path)
+    return path
 
 
 def test_a_picture_is_drawn_and_bad_inputs_are_named(tmp_path):
+    from placebench.features import describe_frames
+
     images = np.random.default_rng(1).integers(0, 255, (6, 32, 64), dtype=np.uint8)
-    db, query = _features(tmp_path / "db", images), _features(tmp_path / "query", images[:4])
+    traversal = _table(tmp_path / "summer.parquet", images, np.arange(6))
+    db, query = _table(tmp_path / "db.parquet", images, np.arange(6)), _table(tmp_path / "query.parquet", images[:4],
+                                                                             np.arange(4))
+    features = tmp_path / "features"
+    describe_frames("sad", traversal, out=features, windows=["full"])
     gt = tmp_path / "gt.parquet"
     write_ground_truth(by_frame_sync(np.arange(6), np.arange(4), tolerance_frames=0), gt)
     out = tmp_path / "matrix.png"
-    pair_matrix_figure("sad", db, query, gt, out=out, title="a <b> title")
+    pair_matrix_figure("sad", features, features, gt, frames=(db, query), out=out, title="a <b> title")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     wrong = tmp_path / "gt-wrong.parquet"
     write_ground_truth(by_frame_sync(np.arange(5), np.arange(4), tolerance_frames=0), wrong)
     with pytest.raises(InputError, match="ground truth of 5 x 4 frames, the features are 6 x 4") as raised:
-        pair_matrix_figure("sad", db, query, wrong, out=tmp_path / "other.png", title="")
+        pair_matrix_figure("sad", features, features, wrong, frames=(db, query), out=tmp_path / "other.png", title="")
     assert str(wrong) in str(raised.value) and not (tmp_path / "other.png").exists()
-    empty = _features(tmp_path / "empty", np.zeros((0, 32, 64), np.uint8))
+    narrow = tmp_path / "narrow"
+    from algorithms.sad import SAD
+
+    original = SAD.min_size
+    SAD.min_size = (65, 1)
+    try:
+        describe_frames("sad", traversal, out=narrow, windows=["full"])
+    finally:
+        SAD.min_size = original
     with pytest.raises(InputError, match="holds no features") as raised:
-        pair_matrix_figure("sad", empty, query, gt, out=tmp_path / "other.png", title="")
-    assert str(empty / "full.npy") in str(raised.value)
-    (tmp_path / "broken").mkdir()
-    (tmp_path / "broken" / "full.npy").write_bytes(b"not a numpy file")
-    with pytest.raises(InputError, match="cannot be read as a features file"):
-        pair_matrix_figure("sad", tmp_path / "broken", query, gt, out=tmp_path / "other.png", title="")
+        pair_matrix_figure("sad", narrow, features, gt, frames=(db, query), out=tmp_path / "other.png", title="")
+    assert str(narrow / "full.npy") in str(raised.value)
+    (features / "full.npy").write_bytes(b"not a numpy file")
+    with pytest.raises(InputError, match="not a features file"):
+        pair_matrix_figure("sad", features, features, gt, frames=(db, query), out=tmp_path / "other.png", title="")
 
 
 def test_pictures_are_listed_per_ranked_case_and_algorithm_that_can_match_the_frames():

@@ -119,14 +119,16 @@ def test_costs_are_what_the_runs_measured_and_stay_out_of_the_tables(runs):
         assert cost["peak_memory_mb"] == pytest.approx(max(r["max_rss"] for r in rows))
         # both compare 64x32 grey images of one byte a pixel (SeqSLAM's patch-normalised)
         assert cost["descriptor_bytes"] == 64 * 32
-    # one describe job per case side; the database side is seen through 3 column windows (full, the
-    # crops' columns 8-55 and the offset view's 0-37), the query side through 7 (full, one per crop
-    # shift, the offset view's)
+    # one describe job per traversal the ranked pairs use at their rate: summer (the database of
+    # both pairs) through 3 column windows (full, the crops' columns 8-55 and the offset view's
+    # 0-37), winter and dusk (each a query) through 7 (full, one per crop shift, the offset view's)
     describe = [pd.read_csv(f, sep="\t").iloc[0]["s"] for f in
-                sorted((a / "logs" / "benchmarks" / "features" / "tiny" / "seasons").glob("*/*/sad.tsv"))]
-    described = sum(len(pd.read_parquet(a / "results" / "cases" / "tiny" / "seasons" / pair / f"{side}.parquet"))
-                    * windows for pair in ("summer-winter", "summer-dusk") for side, windows in (("db", 3), ("query", 7)))
-    assert len(describe) == 4
+                sorted((a / "logs" / "benchmarks" / "features" / "tiny").glob("*/1fps/sad.tsv"))]
+    sides = {(pair, side): pd.read_parquet(a / "results" / "cases" / "tiny" / "seasons" / pair / f"{side}.parquet")
+             for pair in ("summer-winter", "summer-dusk") for side in ("db", "query")}
+    summer = set(sides["summer-winter", "db"]["frame_index"]) | set(sides["summer-dusk", "db"]["frame_index"])
+    described = 3 * len(summer) + 7 * (len(sides["summer-winter", "query"]) + len(sides["summer-dusk", "query"]))
+    assert len(describe) == 3
     assert record["adapters"]["sad"]["encode_seconds_per_frame"] == pytest.approx(sum(describe) / described)
     assert record["machine"]["cores"] == os.cpu_count() and record["machine"]["cpu"].strip()
     hog = json.loads((runs["b"] / "results" / "costs" / "tiny.json").read_text())["adapters"]["hog"]
