@@ -264,6 +264,11 @@ def _check_training(bench: Benchmark) -> None:
 
     path, training = bench.source, bench.training
     fitting = [spec for spec in bench.adapters if getattr(make_adapter(inner_spec(spec) or spec), "fits", False)]
+    looping = [spec for spec in (bench.loop_closure or {}).get("adapters", ())
+               if getattr(make_adapter(inner_spec(spec) or spec), "fits", False)]
+    if looping:
+        raise InputError(path, f"loop_closure adapter(s) {', '.join(looping)} must be fitted, and loop closure "
+                               "describes its sequences without a fit stage")
     if fitting and training is None:
         raise InputError(path, f"adapter(s) {', '.join(fitting)} must be fitted before they describe, and the "
                                "definition names no training data (training: {traversals: [...]})")
