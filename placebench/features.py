@@ -139,10 +139,13 @@ def positions_of(index: np.ndarray, wanted: np.ndarray, *, source: str | Path, t
     """Positions in ``index`` (unique frame indices of ``target``) of each frame index in
     ``wanted`` (those of ``source``); an :class:`InputError` naming ``source`` for a frame that
     ``target`` lacks."""
-    order = np.argsort(index, kind="stable")
-    found = np.searchsorted(index[order], wanted)
-    found = np.minimum(found, max(len(index) - 1, 0))
-    missing = np.flatnonzero((len(index) == 0) | (index[order][found] != wanted)) if len(wanted) else []
+    wanted = np.asarray(wanted, np.int64)
+    if len(index) == 0:
+        order, found, missing = np.zeros(0, np.int64), np.zeros(0, np.int64), np.arange(len(wanted))
+    else:
+        order = np.argsort(index, kind="stable")
+        found = np.minimum(np.searchsorted(index[order], wanted), len(index) - 1)
+        missing = np.flatnonzero(index[order][found] != wanted)
     if len(missing):
         raise InputError(source, f"holds {len(missing)} frames that {target} lacks (first: frame index "
                                  f"{int(wanted[missing[0]])})")
@@ -245,11 +248,27 @@ def _save(array: np.ndarray, out: str | Path) -> None:
 
 @dataclass(frozen=True)
 class Features:
-    """The features of a case side: its rows (None when the window was not run) and why not."""
+    """The features of a case side: the described rows (memory-mapped; None when the window was
+    not run, with the reason), and the positions of the side's frames among them (None: every
+    row, in order). A block of the side's rows is read only when asked for (:meth:`block`)."""
 
-    rows: np.ndarray | None
+    described: np.ndarray | None
     not_run: str | None
     provenance: dict
+    positions: np.ndarray | None = None
+
+    def block(self, start: int, stop: int) -> np.ndarray:
+        """The side's rows ``start .. stop-1``."""
+        if self.positions is None:
+            return self.described[start:stop]
+        return np.take(self.described, self.positions[start:stop], axis=0)
+
+    @property
+    def rows(self) -> np.ndarray | None:
+        """Every row of the side (None when not run)."""
+        if self.described is None:
+            return None
+        return self.block(0, len(self.described) if self.positions is None else len(self.positions))
 
 
 def read_features(path: str | Path, *, n_frames: int | None = None) -> Features:
@@ -283,11 +302,9 @@ def read_side_features(path: str | Path, *, side: str | Path) -> Features:
         raise InputError(index_file(path), f"holds {index.shape} frame indices for {found.provenance['n_frames']} "
                                            "described frames")
     positions = positions_of(index, frame_indices(side), source=side, target=path)
-    if found.rows is None:
-        return Features(None, found.not_run, found.provenance)
-    if np.array_equal(positions, np.arange(len(index))):
+    if found.not_run or np.array_equal(positions, np.arange(len(index))):
         return found
-    return Features(np.take(found.rows, positions, axis=0), None, found.provenance)
+    return Features(found.described, None, found.provenance, positions)
 
 
 def read_case_features(files: Mapping[str, tuple[str | Path, str | Path]], *, db: str | Path,

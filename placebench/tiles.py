@@ -437,7 +437,7 @@ def feature_blocks(features: Mapping[str, tuple], *, plan: TilePlan, row: int,
     from placebench.features import not_run_reason
 
     (a, b), (c, d) = plan.rows[row], plan.columns[col]
-    return {name: None if not_run_reason(pair) else (pair[0].rows[a:b], pair[1].rows[c:d])
+    return {name: None if not_run_reason(pair) else (pair[0].block(a, b), pair[1].block(c, d))
             for name, pair in features.items()}
 
 
