@@ -27,8 +27,12 @@ from placebench.validation import check_matches as check_matches_form
 SIZES = ((32, 64), (32, 48))
 
 
-def synthetic_route(n: int, *, height: int = 32, width: int = 64, seed: int = 0) -> np.ndarray:
-    """A smooth random "route": n distinct, slowly changing grey images, uint8 (n, height, width)."""
+def synthetic_route(n: int, *, height: int = 32, width: int = 64, seed: int = 0, colour: bool = False) -> np.ndarray:
+    """A smooth random "route": n distinct, slowly changing grey images, uint8 (n, height, width);
+    with ``colour``, RGB images (n, height, width, 3), each channel a route of its own."""
+    if colour:
+        return np.stack([synthetic_route(n, height=height, width=width, seed=seed + 101 * k) for k in range(3)],
+                        axis=-1)
     rng = np.random.default_rng(seed)
     strip = rng.integers(0, 256, size=(height, width + 4 * n), dtype=np.int64)
     strip = (strip + np.roll(strip, 1, axis=1) + np.roll(strip, 1, axis=0)) // 3
@@ -74,13 +78,13 @@ def _close(a: np.ndarray, b: np.ndarray) -> bool:
     return a.shape == b.shape and bool(np.all(np.abs(a - b) <= 1e-4 * np.maximum(np.abs(a), np.abs(b)) + 1e-6))
 
 
-def training_images(*, height: int, width: int, n: int = 24) -> np.ndarray:
+def training_images(*, height: int, width: int, n: int = 24, colour: bool = False) -> np.ndarray:
     """Training images for :meth:`~placebench.adapters.DescriptorAdapter.fit`: a route of their own
     (never the images the contract then matches)."""
-    return synthetic_route(n, height=height, width=width, seed=7)
+    return synthetic_route(n, height=height, width=width, seed=7, colour=colour)
 
 
-def check_fit(cls: type[DescriptorAdapter], *, height: int = 32, width: int = 64) -> None:
+def check_fit(cls: type[DescriptorAdapter]) -> None:
     """The fit stage of the default variant of ``cls`` (which declares ``fits``):
 
     - describe before fit (or load_model) is refused with an exception;
@@ -91,8 +95,9 @@ def check_fit(cls: type[DescriptorAdapter], *, height: int = 32, width: int = 64
     from placebench.fit import _checked_model
     from placebench.validation import read_only
 
-    training = training_images(height=height, width=width)
-    images = synthetic_route(9, height=height, width=width, seed=5)
+    (height, width), colour = input_sizes(cls)[0], cls.input.colour
+    training = training_images(height=height, width=width, colour=colour)
+    images = synthetic_route(9, height=height, width=width, seed=5, colour=colour)
     try:
         cls().describe(images)
     except Exception:  # any refusal will do, as long as nothing is described
@@ -129,9 +134,9 @@ def check_stages(adapter: DescriptorAdapter, db: np.ndarray, query: np.ndarray) 
       the whole matrix;
     - the search declared is one placebench runs (NearestSearch or SequenceSearch).
     """
-    height, width = db.shape[1:]
+    height, width = db.shape[1:3]
     if adapter.fits:
-        training = training_images(height=height, width=width)
+        training = training_images(height=height, width=width, colour=db.ndim == 4)
         copy = training.copy()
         try:
             adapter.fit(training)
@@ -190,12 +195,24 @@ def check_matches(adapter: Matcher, db: np.ndarray, query: np.ndarray) -> Matche
     return found
 
 
-def contract_image_sets(*, n_db: int = 40, n_query: int = 33) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+def input_sizes(cls: type[Matcher]) -> tuple[tuple[int, int], tuple[int, int]]:
+    """The (height, width) of the contract's two image sets for ``cls``: :data:`SIZES`, or for an
+    adapter that declares its input size, that size and a crop of three quarters of its width."""
+    declared = cls.input
+    if declared.width is None:
+        return SIZES
+    return (declared.height, declared.width), (declared.height, declared.width * 3 // 4)
+
+
+def contract_image_sets(*, n_db: int = 40, n_query: int = 33,
+                        cls: type[Matcher] | None = None) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """The (database, query, true database position of each query) sets :func:`check_adapter` runs
-    on: at each of :data:`SIZES`, a smooth random route and a noisy stretch of it."""
+    on: at each of :data:`SIZES` (or of the input ``cls`` declares, in colour if it does,
+    :func:`input_sizes`), a smooth random route and a noisy stretch of it."""
     sets = []
-    for height, width in SIZES:
-        db = synthetic_route(n_db, height=height, width=width, seed=1)
+    colour = cls is not None and cls.input.colour
+    for height, width in (SIZES if cls is None else input_sizes(cls)):
+        db = synthetic_route(n_db, height=height, width=width, seed=1, colour=colour)
         rng = np.random.default_rng(2)
         picks = np.arange(n_query) + (n_db - n_query) // 2
         noisy = db[picks].astype(np.int16) + rng.integers(-3, 4, size=db[picks].shape)
@@ -206,7 +223,8 @@ def contract_image_sets(*, n_db: int = 40, n_query: int = 33) -> list[tuple[np.n
 def check_adapter(cls: type[Matcher], *, n_db: int = 40, n_query: int = 33, min_accuracy: float = 0.8) -> None:
     """The whole contract for the default variant of ``cls``.
 
-    Checks the class, then on smooth random routes of 64x32 and 48x32 images with n_db != n_query:
+    Checks the class, then on smooth random routes of 64x32 and 48x32 images (or of the input the
+    adapter declares, in colour if it does) with n_db != n_query:
     form of the output first (dtype, shape, finiteness, index range), no mutation of inputs,
     determinism, and that a query traversal made of a
     stretch of the database's own images with slight noise is matched to the right places: at least
@@ -216,8 +234,8 @@ def check_adapter(cls: type[Matcher], *, n_db: int = 40, n_query: int = 33, min_
     if issubclass(cls, DescriptorAdapter) and cls.fits:
         check_fit(cls)
     adapter = cls()
-    for db, query, picks in contract_image_sets(n_db=n_db, n_query=n_query):
-        height, width = db.shape[1:]
+    for db, query, picks in contract_image_sets(n_db=n_db, n_query=n_query, cls=cls):
+        height, width = db.shape[1:3]
         first = check_matches(adapter, db, query)
         second = check_matches(adapter, db, query)
         assert np.array_equal(first.matched_db_index, second.matched_db_index), "matches differ between two runs"

@@ -100,6 +100,19 @@ def install_colour_adapter(site: Path, shapes: Path) -> dict[str, str]:
     return {"PYTHONPATH": str(site), "SHAPES_FILE": str(shapes)}
 
 
+def test_the_colour_adapter_passes_the_contract_kit_on_colour_images_of_its_size(tmp_path, monkeypatch):
+    from placebench.testing import check_adapter, contract_image_sets
+
+    install_colour_adapter(tmp_path / "site", tmp_path / "shapes.txt")
+    monkeypatch.syspath_prepend(str(tmp_path / "site"))
+    monkeypatch.setenv("SHAPES_FILE", str(tmp_path / "shapes.txt"))
+    import colourvpr
+
+    check_adapter(colourvpr.ColourBlocks)
+    assert [db.shape[1:] for db, _, _ in contract_image_sets(cls=colourvpr.ColourBlocks)] == [(64, 128, 3), (64, 96, 3)]
+    assert set((tmp_path / "shapes.txt").read_text().split("\n")) - {""} <= {"64 128 3", "64 96 3"}
+
+
 def test_a_run_extracts_each_traversals_frames_once_per_input_and_describes_the_declared_input(
         embedded_mini_dataset, tmp_path):
     benchmark = {**MINI_BENCHMARK, "adapters": ["colourblocks", "seq(colourblocks)", "sad"]}
