@@ -8,6 +8,7 @@
 import shlex
 import sys
 from functools import cache
+from types import SimpleNamespace
 
 from placebench.features import describer_name, describer_spec, side_windows
 from placebench.registry import make_adapter, output_name
@@ -74,8 +75,8 @@ def traversal_sides(bench, traversal, rate):
     for case in bench.cases():
         for side, name in (("db", case.db_traversal), ("query", case.query_traversal)):
             if name == traversal and case.rate == rate:
-                found.append((f"results/cases/{bench.name}/{case.protocol}/{case.pair}/{side}.parquet",
-                              side_windows(side, views=VIEWS, width=width)))
+                folder = case_dir(SimpleNamespace(benchmark=bench.name, protocol=case.protocol, pair=case.pair))
+                found.append((f"{folder}/{side}.parquet", side_windows(side, views=VIEWS, width=width)))
     return found
 
 
