@@ -48,18 +48,26 @@ def read_table_metadata(path: str | Path) -> dict:
 # -- frames --------------------------------------------------------------------------------------
 
 
-def extract_traversal(bench: Benchmark, traversal: str, rate: str, *, data_dir: str | Path, out: str | Path) -> None:
-    """Frames of one traversal at ``rate`` (e.g. ``1fps``), as a frame table."""
+def extract_traversal(bench: Benchmark, traversal: str, rate: str, *, data_dir: str | Path, out: str | Path,
+                      input: str | None = None) -> None:
+    """Frames of one traversal at ``rate`` (e.g. ``1fps``), as a frame table: the benchmark's grey
+    frames, or those of the input an adapter declares (``input``, e.g. ``128x64-rgb``,
+    :class:`placebench.adapters.Input`)."""
+    from placebench.adapters import DEFAULT_INPUT, Input
+
     spec = bench.traversals[traversal]
-    size = (bench.frames["width"], bench.frames["height"])
+    wanted = DEFAULT_INPUT if input is None else Input.from_name(input)
+    size = wanted.size((bench.frames["width"], bench.frames["height"]))
+    colour = {"colour": True} if wanted.colour else {}
     if "video" in spec:
         from placebench.frames import extract_frames
 
-        table = extract_frames(Path(data_dir) / spec["video"], fps=fps_of(rate), size=size, progress=True)
+        table = extract_frames(Path(data_dir) / spec["video"], fps=fps_of(rate), size=size, progress=True, **colour)
     else:
         from placebench.images import read_image_folder
 
-        table = read_image_folder(Path(data_dir) / spec["images"], size=size, order=spec.get("order", "number"))
+        table = read_image_folder(Path(data_dir) / spec["images"], size=size, order=spec.get("order", "number"),
+                                  **colour)
     write_frame_table(table, out)
 
 
@@ -271,19 +279,20 @@ def _first_valid(positions: pd.DataFrame, *, source) -> tuple[float, float]:
 
 def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: dict[str, str | Path],
                 plan: str | Path | None = None, tiles: list[str | Path] | None = None,
-                features: str | Path | None = None, case: str | None = None) -> None:
+                features: tuple[str | Path, str | Path] | None = None, case: str | None = None) -> None:
     """Run one adapter on a case, once per view; ``views`` maps view name -> output path.
 
     With ``plan`` (the case's tile plan, for an adapter that :mod:`placebench.tiles` can tile) the
     matches come from the tiles: ``tiles`` lists every tile file in the plan's order; without
-    them (a case of one tile) the tiles are computed here, from the case's features folder
-    ``features`` (:mod:`placebench.features`) or, without it, from the images. Without ``plan`` the adapter's
+    them (a case of one tile) the tiles are computed here, from ``features``, the features folders
+    of the case's database and query traversals (:mod:`placebench.features`), or, without them,
+    from the images. Without ``plan`` the adapter's
     ``match()`` runs on the whole case. The adapter sees read-only images and every output is
     checked; a failure raises :class:`~placebench.validation.AdapterError` naming the adapter,
     ``case`` (e.g. ``embedded/seasons/summer-winter``) and the view, and writes nothing.
     """
     from placebench.tiles import (
-        case_features, match_case, match_case_features, read_case_plan, read_tile_plan, view_not_possible,
+        case_features, match_case, match_case_features, read_case_plan, read_tile_plan, view_cannot_match,
     )
     from placebench.validation import check_matches, guard, read_only
 
@@ -292,8 +301,7 @@ def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: 
     names = list(views)
     db_table, query_table = read_frame_table(db), read_frame_table(query)
     impossible = {name: reason for name in names
-                  if (reason := view_not_possible(adapter, *apply_view(db_table.images[:1], query_table.images[:1],
-                                                                       name)))}
+                  if (reason := view_cannot_match(adapter, name, width=db_table.width, height=db_table.height))}
     if plan is not None and tiles:
         tile_plan = read_tile_plan(plan)
         if len(tiles) != len(tile_plan.tiles):
@@ -303,7 +311,7 @@ def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: 
                            case=case)
     elif plan is not None and features is not None:
         tile_plan = read_case_plan(plan, db=db, n_db=len(db_table), query=query, n_query=len(query_table))
-        found = match_case_features(adapter, case_features(adapter_spec, plan=tile_plan, features=features,
+        found = match_case_features(adapter, case_features(features=tuple(features), frames=(db, query),
                                                            width=db_table.width, views=names),
                                     plan=tile_plan, views=names, skip=list(impossible), label=adapter_spec, case=case)
     elif plan is not None:

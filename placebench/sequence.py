@@ -70,6 +70,7 @@ class SequenceMatcher(DescriptorAdapter):
         self.name = f"seq({inner.name})"
         self.label = f"seq({inner.label})"
         self.fits = inner.fits
+        self.input = inner.input
 
     @property
     def search(self) -> SequenceSearch:
@@ -84,6 +85,12 @@ class SequenceMatcher(DescriptorAdapter):
 
     def fit(self, training_images: np.ndarray) -> None:
         self.inner.fit(training_images)
+
+    def fitted_model(self) -> dict[str, np.ndarray]:
+        return self.inner.fitted_model()
+
+    def load_model(self, model: dict[str, np.ndarray]) -> None:
+        self.inner.load_model(model)
 
     def describe(self, images: np.ndarray) -> np.ndarray:
         return self.inner.describe(images)

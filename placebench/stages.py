@@ -109,6 +109,8 @@ def _frames(commands) -> None:
     _definition_arguments(parser)
     parser.add_argument("--traversal", required=True, help="the traversal's name in the definition")
     parser.add_argument("--rate", required=True, help="frame rate token: 1fps, 0.5fps, ... or native")
+    parser.add_argument("--input", help="an input an adapter declares, e.g. 128x64-rgb (default: the "
+                                        "benchmark's grey frames)")
     parser.add_argument("-o", "--out", required=True, type=Path, metavar="PARQUET", help="the frame table")
 
 
@@ -117,7 +119,7 @@ def _run_frames(args) -> str:
 
     bench = load_stage_benchmark(args.definition, args.data)
     _traversal(bench, args.traversal)
-    extract_traversal(bench, args.traversal, args.rate, data_dir=args.data, out=args.out)
+    extract_traversal(bench, args.traversal, args.rate, data_dir=args.data, out=args.out, input=args.input)
     return f"{args.out} written"
 
 
@@ -199,10 +201,13 @@ def _tile(commands) -> None:
     parser = _stage(commands, "tile", _run_tile, help="compute one tile of a case for every view",
                     description="Compare one block of database frames with one block of query frames by the "
                                 "compare stage of ADAPTER, for every view, from the case's features; write the "
-                                "distances (.npy, views x rows x columns).", inputs=("plan", "features"))
+                                "distances (.npy, views x rows x columns).", inputs=("plan", "features", "frames"))
     parser.add_argument("adapter", metavar="ADAPTER", help="a variant that declares its stages, e.g. hog")
     parser.add_argument("plan", metavar="PLAN", type=Path, help="the case's tile plan")
-    parser.add_argument("--features", required=True, type=Path, help="the case's features folder")
+    parser.add_argument("--features", nargs=2, required=True, type=Path, metavar=("DB_DIR", "QUERY_DIR"),
+                        help="the features folders of the case's database and query traversals")
+    parser.add_argument("--frames", nargs=2, required=True, type=Path, metavar=("DB", "QUERY"),
+                        help="the frame tables of the case's database and query sides")
     parser.add_argument("--width", required=True, type=int, help="the width of the case's frames")
     parser.add_argument("--row", required=True, type=int)
     parser.add_argument("--col", required=True, type=int)
@@ -214,8 +219,8 @@ def _run_tile(args) -> str:
     from placebench.tiles import run_tile
     from placebench.views import VIEWS
 
-    run_tile(args.adapter, plan=args.plan, features=args.features, width=args.width, row=args.row, col=args.col,
-             views=VIEWS, out=args.out, case=args.case)
+    run_tile(args.adapter, plan=args.plan, features=tuple(args.features), frames=tuple(args.frames), width=args.width,
+             row=args.row, col=args.col, views=VIEWS, out=args.out, case=args.case)
     return f"{args.out} written"
 
 
@@ -234,7 +239,9 @@ def _adapter(commands) -> None:
     parser.add_argument("--plan", type=Path, help="the case's tile plan (a tiled adapter)")
     parser.add_argument("--tile", nargs="+", action="extend", default=[], type=Path,
                         help="the case's tile files, in the plan's order")
-    parser.add_argument("--features", type=Path, help="the case's features folder (a case of one tile)")
+    parser.add_argument("--features", nargs=2, type=Path, metavar=("DB_DIR", "QUERY_DIR"),
+                        help="the features folders of the case's database and query traversals (a case of one "
+                             "tile)")
     parser.add_argument("--case", help="the case's name, for error messages")
 
 
@@ -243,7 +250,7 @@ def _run_adapter(args) -> str:
 
     _pairs(args.view, args.out, what="view")
     run_adapter(args.adapter, db=args.db, query=args.query, views=dict(zip(args.view, args.out)), plan=args.plan,
-                tiles=args.tile or None, features=args.features, case=args.case)
+                tiles=args.tile or None, features=tuple(args.features) if args.features else None, case=args.case)
     return f"{args.adapter} on {args.case or args.query}: {len(args.view)} views written"
 
 

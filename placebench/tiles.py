@@ -231,6 +231,22 @@ def compare_tile(adapter: Matcher, features: Mapping[str, tuple[np.ndarray, np.n
     return out
 
 
+def view_cannot_match(adapter: Matcher, name: str, *, width: int, height: int) -> str | None:
+    """Why ``adapter`` cannot match view ``name`` of frames ``width`` x ``height``, seen as the
+    input it declares (:class:`~placebench.adapters.Input`); None if it can."""
+    from placebench.features import input_columns
+    from placebench.views import view
+
+    input_width, input_height = adapter.input.size((width, height))
+    spec = view(name, width=width)
+    for columns in (spec.db_columns, spec.query_columns):
+        cut = input_columns(columns, width=width, input_width=input_width)
+        reason = adapter.cannot_match(input_width if cut is None else cut[1] - cut[0], input_height)
+        if reason:
+            return reason
+    return None
+
+
 def view_not_possible(adapter: Matcher, db: np.ndarray, query: np.ndarray) -> str | None:
     """Why ``adapter`` cannot match the images of a view (shapes (N, H, W)); None if it can."""
     return adapter.cannot_match(db.shape[2], db.shape[1]) or adapter.cannot_match(query.shape[2], query.shape[1])
@@ -420,17 +436,19 @@ def feature_blocks(features: Mapping[str, tuple], *, plan: TilePlan, row: int,
     from placebench.features import not_run_reason
 
     (a, b), (c, d) = plan.rows[row], plan.columns[col]
-    return {name: None if not_run_reason(pair) else (pair[0].rows[a:b], pair[1].rows[c:d])
+    return {name: None if not_run_reason(pair) else (pair[0].block(a, b), pair[1].block(c, d))
             for name, pair in features.items()}
 
 
-def case_features(adapter_spec: str, *, plan: TilePlan, features: str | Path, width: int,
+def case_features(*, features: tuple[str | Path, str | Path], frames: tuple[str | Path, str | Path], width: int,
                   views: Sequence[str]) -> dict[str, tuple]:
-    """The features a case's tiles of ``adapter_spec`` read, from the case's features folder."""
-    from placebench.features import case_feature_files, describer_name, read_case_features
+    """The features a case's tiles read: the rows of the case's sides (their
+    frame tables ``frames``, database and query) in the features folders of their traversals
+    (``features``, database and query), for frames ``width`` columns wide."""
+    from placebench.features import case_feature_files, read_case_features
 
-    files = case_feature_files(features, describer=describer_name(adapter_spec), views=views, width=width)
-    return read_case_features(files, n_db=plan.n_db, n_query=plan.n_query)
+    files = case_feature_files(*features, views=views, width=width)
+    return read_case_features(files, db=frames[0], query=frames[1])
 
 
 def match_case_features(adapter: Matcher, features: Mapping[str, tuple], *, plan: TilePlan, views: Sequence[str],
@@ -445,19 +463,22 @@ def match_case_features(adapter: Matcher, features: Mapping[str, tuple], *, plan
     return {name: match_tiles(adapter, grid, view=k) for k, name in enumerate(views) if name not in skip}
 
 
-def run_tile(adapter_spec: str, *, plan: str | Path, features: str | Path, width: int, row: int, col: int,
-             views: Sequence[str], out: str | Path, case: str | None = None) -> None:
-    """Compute one tile of a case for every view from the case's features and write it (the tile job).
+def run_tile(adapter_spec: str, *, plan: str | Path, features: tuple[str | Path, str | Path],
+             frames: tuple[str | Path, str | Path], width: int, row: int, col: int, views: Sequence[str],
+             out: str | Path, case: str | None = None) -> None:
+    """Compute one tile of a case for every view from its features and write it (the tile job).
 
-    ``features`` is the case's features folder (:mod:`placebench.features`), ``width`` the width
-    of its frames (it places the views' column windows).
+    ``features`` are the features folders of the case's database and query traversals
+    (:mod:`placebench.features`), ``frames`` the frame tables of its sides (they select the rows),
+    ``width`` the width of its frames (it places the views' column windows).
     """
     from placebench.registry import make_adapter
 
     with guard(adapter_spec, case=case):
         adapter = make_adapter(adapter_spec)
-    tile_plan = read_tile_plan(plan)
-    found = case_features(adapter_spec, plan=tile_plan, features=features, width=width, views=views)
+    tile_plan = read_case_plan(plan, db=frames[0], n_db=frame_count(frames[0]), query=frames[1],
+                               n_query=frame_count(frames[1]))
+    found = case_features(features=features, frames=frames, width=width, views=views)
     tile = compare_tile(adapter, feature_blocks(found, plan=tile_plan, row=row, col=col), plan=tile_plan, row=row,
                         col=col, label=adapter_spec, case=case)
     write_tile(tile, out)

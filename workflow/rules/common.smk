@@ -12,7 +12,7 @@ from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
 from placebench.benchmark import load_benchmark, present_traversals, rate_token
-from placebench.features import describer_name, describer_spec, feature_file, side_windows
+from placebench.features import describer_name, describer_spec, side_windows
 from placebench.pairmatrix import pair_matrices
 from placebench.pipeline import dataset_available
 from placebench.registry import display_label, make_adapter, output_name
@@ -131,15 +131,14 @@ def bundle_inputs(wildcards):
 def cost_runs(wildcards):
     """Per adapter of the benchmark, on the ranked protocol's cases: the benchmark files of its
     match and tile jobs, the cases' query frame tables and, for an adapter with a describe stage,
-    its describe jobs' benchmark files, the frame tables they described with the windows each
-    wrote, and the query side's full-window features (placebench.costs)."""
+    the benchmark files of the describe jobs of the cases' traversals (each once), the folders
+    they wrote, and the first case's query features folder (placebench.costs)."""
     bench = BENCHMARKS[wildcards.benchmark]
     protocol = bench.ranked_protocol()
-    width = bench.frames["width"]
     runs = {}
     for name, spec in zip(bench.adapter_outputs, bench.adapters):
         jobs, queries = [], []
-        describe = {"jobs": [], "frames": [], "features": None} if adapter_is_tiled(spec) else None
+        describe = {"jobs": [], "features": [], "query_features": None} if adapter_is_tiled(spec) else None
         for case in bench.cases():
             if case.protocol != protocol:
                 continue
@@ -149,13 +148,13 @@ def cost_runs(wildcards):
                      for tile in adapter_inputs(job).get("tiles", [])]
             queries.append(f"{case_dir(job)}/query.parquet")
             if describe is not None:
-                describer = describer_name(spec)
-                for side in ("db", "query"):
-                    describe["jobs"].append(
-                        f"logs/benchmarks/features/{bench.name}/{protocol}/{case.pair}/{side}/{describer}.tsv")
-                    describe["frames"].append(
-                        (f"{case_dir(job)}/{side}.parquet", len(side_windows(side, views=VIEWS, width=width))))
-                describe["features"] = f"{features_dir(job)}/query/{describer}"
+                folders = case_features(job)
+                for folder in folders:
+                    if folder not in describe["features"]:
+                        describe["features"].append(folder)
+                        describe["jobs"].append(folder.replace("results/features/", "logs/benchmarks/features/", 1)
+                                                + ".tsv")
+                describe["query_features"] = describe["query_features"] or folders[1]
         runs[name] = {"jobs": jobs, "queries": queries, "describe": describe}
     return runs
 
@@ -165,7 +164,7 @@ def cost_inputs(wildcards):
     for run in cost_runs(wildcards).values():
         inputs += [*run["jobs"], *run["queries"]]
         if run["describe"] is not None:
-            inputs += [*run["describe"]["jobs"], run["describe"]["features"]]
+            inputs += [*run["describe"]["jobs"], *run["describe"]["features"]]
     return inputs
 
 
@@ -331,6 +330,13 @@ def loop_targets(bench):
     ]
 
 
+def pair_matrix_features(wildcards):
+    """The features folders of a case's database and query traversals, described by ``describer``."""
+    case = BENCHMARKS[wildcards.benchmark].case(wildcards.protocol, wildcards.pair)
+    return [traversal_features(wildcards.benchmark, traversal, case.rate, wildcards.describer)
+            for traversal in (case.db_traversal, case.query_traversal)]
+
+
 def pair_matrix_title(wildcards):
     return f"{wildcards.pair}, {display_label(describer_of(wildcards))}"
 
@@ -381,8 +387,9 @@ def tile_plan_of(wildcards):
     ).output[0]
 
 
-def features_dir(wildcards):
-    return f"results/features/{wildcards.benchmark}/{wildcards.protocol}/{wildcards.pair}"
+def traversal_features(benchmark, traversal, rate, describer):
+    """The folder of a describer's features of one traversal at one frame rate."""
+    return f"results/features/{benchmark}/{traversal}/{rate}/{describer}"
 
 
 def frame_width(wildcards):
@@ -390,27 +397,87 @@ def frame_width(wildcards):
 
 
 def case_features(wildcards):
-    """The features folders (database side, query side) the adapter's tiles of a case read."""
+    """The features folders (database traversal, query traversal) the adapter's tiles of a case read."""
+    case = BENCHMARKS[wildcards.benchmark].case(wildcards.protocol, wildcards.pair)
     describer = describer_name(adapter_spec(wildcards))
-    return [f"{features_dir(wildcards)}/{side}/{describer}" for side in ("db", "query")]
+    return [traversal_features(wildcards.benchmark, traversal, case.rate, describer)
+            for traversal in (case.db_traversal, case.query_traversal)]
 
 
-def describe_outputs(wildcards):
-    """window -> features file of every window the views see of the side."""
+def case_sides(wildcards):
+    """The frame tables of a case's database and query sides."""
+    return [f"{case_dir(wildcards)}/{side}.parquet" for side in ("db", "query")]
+
+
+def traversal_sides(bench, traversal, rate):
+    """(case side's frame table, the windows its views see) of every case side that holds frames
+    of ``traversal`` at ``rate``."""
+    width = bench.frames["width"]
+    found = []
+    for case in bench.cases():
+        for side, name in (("db", case.db_traversal), ("query", case.query_traversal)):
+            if name == traversal and case.rate == rate:
+                folder = case_dir(SimpleNamespace(benchmark=bench.name, protocol=case.protocol, pair=case.pair))
+                found.append((f"{folder}/{side}.parquet", side_windows(side, views=VIEWS, width=width)))
+    return found
+
+
+def described_sides(wildcards):
     bench = BENCHMARKS[wildcards.benchmark]
-    return {window: feature_file(features_dir(wildcards), side=wildcards.side, describer=wildcards.describer,
-                                 window=window)
-            for window in side_windows(wildcards.side, views=VIEWS, width=bench.frames["width"])}
+    return [side for side, _ in traversal_sides(bench, wildcards.traversal, wildcards.rate)]
 
 
 def describe_arguments(wildcards):
-    return " ".join(f"--window {window} --out {shlex.quote(out)}" for window, out in describe_outputs(wildcards).items())
+    bench = BENCHMARKS[wildcards.benchmark]
+    sides = " ".join(f"--side {shlex.quote(side)} {','.join(windows)}"
+                     for side, windows in traversal_sides(bench, wildcards.traversal, wildcards.rate))
+    return f"{sides} --columns-of {bench.frames['width']}"
 
 
 def describer_of(wildcards):
     bench = BENCHMARKS[wildcards.benchmark]
     specs = {describer_name(spec): describer_spec(spec) for spec in bench.adapters}
     return specs[wildcards.describer]
+
+
+@cache
+def describer_fits(spec):
+    return make_adapter(spec).fits
+
+
+@cache
+def input_frames(benchmark, traversal, rate, spec):
+    """The frame table of a traversal at ``rate`` in the input the adapter ``spec`` declares: the
+    benchmark's frames, or ``<rate>-<input>.parquet`` (placebench.adapters.Input)."""
+    bench = BENCHMARKS[benchmark]
+    name = make_adapter(spec).input.name((bench.frames["width"], bench.frames["height"]))
+    if name is None:
+        return f"results/frames/{benchmark}/{traversal}/{rate}.parquet"
+    return f"results/frames/{benchmark}/{traversal}/{rate}-{name}.parquet"
+
+
+def fitted_model(benchmark, describer):
+    """The folder of a describer's model, fitted on the benchmark's training data."""
+    return f"results/models/{benchmark}/{BENCHMARKS[benchmark].training['name']}/{describer}"
+
+
+def describe_inputs(wildcards):
+    """A traversal's frames, the case sides that select them and, for an adapter that fits, its model."""
+    inputs = {"frames": input_frames(wildcards.benchmark, wildcards.traversal, wildcards.rate, describer_of(wildcards)),
+              "sides": described_sides(wildcards)}
+    if describer_fits(describer_of(wildcards)):
+        inputs["model"] = fitted_model(wildcards.benchmark, wildcards.describer)
+    return inputs
+
+
+def model_argument(wildcards, input):
+    return f"--model {shlex.quote(input.model)}" if "model" in input.keys() else ""
+
+
+def training_frames(wildcards):
+    training = BENCHMARKS[wildcards.benchmark].training
+    return [input_frames(wildcards.benchmark, t, training["rate"], describer_of(wildcards))
+            for t in training["traversals"]]
 
 
 def adapter_inputs(wildcards):
@@ -430,10 +497,11 @@ def adapter_inputs(wildcards):
 
 
 def adapter_features_dir(wildcards):
-    """The case's features folder where the match job computes its one tile from features, else None."""
+    """The features folders of the case's traversals where the match job computes its one tile
+    from features, else None."""
     if not adapter_is_tiled(adapter_spec(wildcards)):
         return None
-    return features_dir(wildcards)
+    return case_features(wildcards)
 
 
 def adapter_view_options(wildcards, output):

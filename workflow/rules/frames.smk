@@ -20,3 +20,28 @@ rule frames:
     shell:
         "{params.cli} frames {params.benchmark} --traversal {wildcards.traversal:q} --rate {wildcards.rate:q}"
         " --out {output:q} > {log:q} 2>&1"
+
+
+# The frames of an input an adapter declares (its size, colour: placebench.adapters.Input), once
+# per traversal and rate where an adapter of the benchmark describes them.
+rule frames_input:
+    input:
+        traversal_source,
+    output:
+        "results/frames/{benchmark}/{traversal}/{rate}-{input}.parquet",
+    wildcard_constraints:
+        input=r"\d+x\d+-(rgb|grey)",
+    params:
+        cli=PLACEBENCH,
+        benchmark=benchmark_arguments,
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=60,
+    log:
+        "logs/frames/{benchmark}/{traversal}/{rate}-{input}.log",
+    benchmark:
+        "logs/benchmarks/frames/{benchmark}/{traversal}/{rate}-{input}.tsv"
+    shell:
+        "{params.cli} frames {params.benchmark} --traversal {wildcards.traversal:q} --rate {wildcards.rate:q}"
+        " --input {wildcards.input:q} --out {output:q} > {log:q} 2>&1"

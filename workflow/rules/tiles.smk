@@ -1,6 +1,8 @@
 # Tiles: the quadratic work of an adapter on a case, a block of database frames against a block
 # of query frames per job (placebench.tiles), compared from the features the describe jobs wrote
-# once per case side, column window and describer (placebench.features; seq(hog) reads hog's).
+# once per traversal, frame rate, column window and describer (placebench.features; seq(hog)
+# reads hog's; each case side takes its frames' rows). An adapter that declares a fit stage is
+# fitted once per benchmark on its training data (placebench.fit) before it describes.
 # The tile plan of a case is a checkpoint: how many tiles there are is known only once the
 # case's frame tables exist.
 # The functions these rules use are in common.smk.
@@ -13,27 +15,50 @@ wildcard_constraints:
     col=r"\d+",
     side="db|query",
     describer=_alternatives(describer_name(a) for b in BENCHMARKS.values() for a in b.adapters),
+    training=_alternatives(b.training["name"] for b in BENCHMARKS.values() if b.training),
+
+
+rule fit:
+    input:
+        training_frames,
+    output:
+        directory("results/models/{benchmark}/{training}/{describer}"),
+    params:
+        cli=PLACEBENCH,
+        spec=describer_of,
+    threads: 2
+    resources:
+        mem_mb=4000,
+        runtime=60,
+    log:
+        "logs/models/{benchmark}/{training}/{describer}.log",
+    benchmark:
+        "logs/benchmarks/models/{benchmark}/{training}/{describer}.tsv"
+    shell:
+        "{params.cli} fit {params.spec:q} {input:q} --out {output:q} > {log:q} 2>&1"
 
 
 rule describe:
     input:
-        frames="results/cases/{benchmark}/{protocol}/{pair}/{side}.parquet",
+        unpack(describe_inputs),
     output:
-        directory("results/features/{benchmark}/{protocol}/{pair}/{side}/{describer}"),
+        directory("results/features/{benchmark}/{traversal}/{rate}/{describer}"),
     params:
         cli=PLACEBENCH,
         spec=describer_of,
-        windows=describe_arguments,
+        sides=describe_arguments,
+        model=model_argument,
     threads: 2
     resources:
         mem_mb=2000,
         runtime=30,
     log:
-        "logs/features/{benchmark}/{protocol}/{pair}/{side}/{describer}.log",
+        "logs/features/{benchmark}/{traversal}/{rate}/{describer}.log",
     benchmark:
-        "logs/benchmarks/features/{benchmark}/{protocol}/{pair}/{side}/{describer}.tsv"
+        "logs/benchmarks/features/{benchmark}/{traversal}/{rate}/{describer}.tsv"
     shell:
-        "{params.cli} describe {params.spec:q} {input.frames:q} {params.windows} > {log:q} 2>&1"
+        "{params.cli} describe {params.spec:q} {input.frames:q} --out {output:q} {params.sides} {params.model}"
+        " > {log:q} 2>&1"
 
 
 checkpoint tile_plan:
@@ -59,12 +84,12 @@ rule tile:
     input:
         plan="results/tiles/{benchmark}/{protocol}/{pair}/plan.json",
         features=case_features,
+        sides=case_sides,
     output:
         temp("results/tiles/{benchmark}/{protocol}/{pair}/{adapter}/r{row}-c{col}.npy"),
     params:
         cli=PLACEBENCH,
         spec=adapter_spec,
-        features=features_dir,
         width=frame_width,
     threads: 2
     resources:
@@ -75,6 +100,7 @@ rule tile:
     benchmark:
         "logs/benchmarks/tiles/{benchmark}/{protocol}/{pair}/{adapter}/r{row}-c{col}.tsv"
     shell:
-        "{params.cli} tile {params.spec:q} {input.plan:q} --features {params.features:q} --width {params.width}"
+        "{params.cli} tile {params.spec:q} {input.plan:q} --features {input.features:q} --frames {input.sides:q}"
+        " --width {params.width}"
         " --row {wildcards.row} --col {wildcards.col} --out {output:q}"
         " --case {wildcards.benchmark}/{wildcards.protocol}/{wildcards.pair} > {log:q} 2>&1"
