@@ -1,16 +1,17 @@
-"""Benchmark definitions: YAML files in ``benchmarks/`` naming traversals, ground truth, protocols
-and adapters. Loading validates the file against ``schemas/benchmark.schema.yaml`` and checks
+"""Benchmark definitions: YAML files in ``benchmarks/`` naming traversals, ground truth, protocols,
+views and adapters. Loading validates the file against ``schemas/benchmark.schema.yaml`` and the
+schema of each protocol and ground-truth kind (:mod:`placebench.protocols`,
+:mod:`placebench.truth`), checks every view against the frame width (:mod:`placebench.views`) and
 every cross-reference (traversals named by protocols, adapters known to the registry).
 
 A *case* is one evaluation unit: a protocol applied to one database/query pair, named
-``{protocol}/{pair}``; season pairs are named ``{db}-{query}``, alternate-frame splits
-``{traversal}-o{num}of{den}``.
+``{protocol}/{pair}`` (:attr:`Case.name`); each protocol names its pairs (season pairs
+``{db}-{query}``, alternate-frame splits ``{traversal}-o{num}of{den}``).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import itertools
 from dataclasses import dataclass
 from fractions import Fraction
 from importlib import resources
@@ -22,8 +23,11 @@ import yaml
 
 from placebench.adapters import DescriptorAdapter, NearestSearch
 from placebench.errors import InputError
+from placebench.kinds import UnknownKindError
 from placebench.registry import UnknownAdapterError, make_adapter, output_name
-from placebench.views import VIEWS
+from placebench.views import (
+    DEFAULT_VIEW_SETS, DEFAULT_VIEWS, FULL, VIEWPOINT, View, ViewSpec, misfit, parse_views, views_of_sets,
+)
 
 
 def _schema() -> dict:
@@ -47,6 +51,11 @@ class Case:
     tolerance_frames: int | None = None
     step_frames: int | None = None
 
+    @property
+    def name(self) -> str:
+        """``{protocol}/{pair}``, the case's name in paths and messages."""
+        return f"{self.protocol}/{self.pair}"
+
 
 @dataclass(frozen=True)
 class Benchmark:
@@ -65,13 +74,66 @@ class Benchmark:
     route_map: dict[str, Any] | None = None
     statistics: dict[str, Any] = dataclasses.field(default_factory=dict)
     """Settings of the bootstrap intervals and paired tests (:class:`placebench.stats.BootstrapSettings`)."""
+    views: dict[str, ViewSpec] = dataclasses.field(default_factory=lambda: dict(DEFAULT_VIEWS))
+    """Every view the definition knows by name: the defaults and its own (:mod:`placebench.views`)."""
+    view_sets: dict[str, tuple[str, ...]] = dataclasses.field(default_factory=lambda: dict(DEFAULT_VIEW_SETS))
+    """Named groups of views; :data:`~placebench.views.VIEWPOINT` is the viewpoint test."""
+
+    @property
+    def truth(self):
+        """The ground truth's kind object (:mod:`placebench.truth`)."""
+        from placebench.truth import truth_of
+
+        return truth_of(self.ground_truth)
+
+    def protocol(self, name: str):
+        """The protocol object called ``name`` (:mod:`placebench.protocols`)."""
+        from placebench.protocols import protocol_of
+
+        return protocol_of(name, self.protocols[name])
 
     @property
     def has_soft_truth(self) -> bool:
         """True when the ground truth has a soft set beside the hard one: a soft tolerance
         (``soft_tolerance_frames``, ``soft_radius_m``) or a file that stores one (``vpr-tutorial``)."""
-        gt = self.ground_truth
-        return any(key in gt for key in SOFT_KEYS.values()) or gt.get("format") in SOFT_FORMATS
+        return self.truth.has_soft
+
+    def describe_ground_truth(self) -> str:
+        """The report's sentence on what a true match is, and on the soft set where there is one."""
+        truth = self.truth
+        text = truth.describe()
+        if truth.has_soft:
+            text += (f"; soft ground truth: {truth.describe_soft()} — a match in the soft set but not the hard one "
+                     "is neither correct nor a false positive: it is left out of precision and match accuracy, and "
+                     "recall is unchanged (docs/metrics.md)")
+        return text
+
+    def view_names(self, protocol: str | None = None) -> tuple[str, ...]:
+        """The views a protocol's cases are matched on, in order: ``full``, then the views of its
+        view sets (every set of the benchmark where it names none); without ``protocol``, those of
+        every protocol."""
+        names = [protocol] if protocol is not None else list(self.protocols)
+        found = [FULL]
+        for name in names:
+            sets = self.protocols[name].get("view_sets", list(self.view_sets))
+            found += views_of_sets(self.view_sets, sets)
+        return tuple(dict.fromkeys(found))
+
+    def view(self, name: str) -> View:
+        """The view called ``name`` at the benchmark's frame width."""
+        return self.views[name].at(int(self.frames["width"]))
+
+    def views_of(self, protocol: str | None = None) -> tuple[View, ...]:
+        """:meth:`view_names` as :class:`~placebench.views.View` objects at the frame width."""
+        return tuple(self.view(name) for name in self.view_names(protocol))
+
+    def crop_series(self) -> tuple[View, ...]:
+        """The viewpoint test's crop-shift views (both windows of one width), in set order."""
+        return tuple(v for v in map(self.view, self.view_sets.get(VIEWPOINT, ())) if v.is_crop_shift)
+
+    def offset_view(self) -> View | None:
+        """The viewpoint test's offset view (Lowry and Andreasson's protocol), if it has one."""
+        return next((v for v in map(self.view, self.view_sets.get(VIEWPOINT, ())) if v.offset), None)
 
     @property
     def adapter_outputs(self) -> tuple[str, ...]:
@@ -80,37 +142,11 @@ class Benchmark:
 
     def cases(self) -> list[Case]:
         """Every case of every protocol, in definition order."""
-        found: list[Case] = []
-        base_rate = rate_token(self.frames["fps"])
-        for protocol, spec in self.protocols.items():
-            if spec["kind"] == "season_pairs":
-                for db, query in self.season_pairs(protocol):
-                    found.append(Case(protocol, f"{db}-{query}", "season_pairs", db, query, base_rate))
-            else:
-                for text in spec["offsets"]:
-                    offset = Fraction(text)
-                    found.append(
-                        Case(
-                            protocol,
-                            f"{spec['traversal']}-o{offset.numerator}of{offset.denominator}",
-                            "alternate_split",
-                            spec["traversal"],
-                            spec["traversal"],
-                            rate_token(spec["fps"]),
-                            offset=offset,
-                            step_s=float(spec["step_s"]) if "step_s" in spec else None,
-                            tolerance_frames=int(spec.get("tolerance_frames", 0)),
-                            step_frames=int(spec["step_frames"]) if "step_frames" in spec else None,
-                        )
-                    )
-        return found
+        return [case for name in self.protocols for case in self.protocol(name).cases(self)]
 
     def season_pairs(self, protocol: str) -> list[tuple[str, str]]:
         """(database, query) traversal pairs of a season-pair protocol; ``all`` = every pairing."""
-        pairs = self.protocols[protocol]["pairs"]
-        if pairs == "all":
-            return list(itertools.combinations(self.traversals, 2))
-        return [(db, query) for db, query in pairs]
+        return self.protocol(protocol).pairs(self)
 
     def case(self, protocol: str, pair: str) -> Case:
         for candidate in self.cases():
@@ -119,9 +155,9 @@ class Benchmark:
         raise KeyError(f"benchmark {self.name!r} has no case {protocol}/{pair}")
 
     def ranked_protocol(self) -> str:
-        """The protocol whose full-view results rank the leaderboard: the first season-pair protocol marked
-        ``ranked`` (default: the first season-pair protocol, else the first protocol)."""
-        season = [name for name, spec in self.protocols.items() if spec["kind"] == "season_pairs"]
+        """The protocol whose full-view results rank the leaderboard: the first protocol of a rankable
+        kind (season pairs) marked ``ranked`` (default: the first of a rankable kind, else the first protocol)."""
+        season = [name for name in self.protocols if self.protocol(name).rankable]
         marked = [name for name in season if self.protocols[name].get("ranked")]
         return (marked or season or list(self.protocols))[0]
 
@@ -161,22 +197,12 @@ def present_traversals(bench: Benchmark, data_dir: str | Path) -> tuple[Benchmar
         return bench, []
     traversals = {name: spec for name, spec in bench.traversals.items() if name not in absent}
     protocols = {}
-    for name, spec in bench.protocols.items():
-        if spec["kind"] == "season_pairs" and spec["pairs"] != "all":
-            spec = {**spec, "pairs": [p for p in spec["pairs"] if not set(p) & set(absent)]}
-            if not spec["pairs"]:
-                continue
-        if spec["kind"] == "alternate_split" and spec["traversal"] in absent:
-            continue
-        protocols[name] = spec
+    for name in bench.protocols:
+        spec = bench.protocol(name).without(set(absent))
+        if spec is not None:
+            protocols[name] = spec
     return dataclasses.replace(bench, traversals=traversals, protocols=protocols), absent
 
-
-#: The hard tolerance of each kind of ground truth and the name of its soft one.
-SOFT_KEYS = {"frame_sync": "soft_tolerance_frames", "position": "soft_radius_m", "utm": "soft_radius_m"}
-HARD_KEYS = {"frame_sync": "tolerance_frames", "position": "radius_m", "utm": "radius_m"}
-#: Ground-truth file formats that store a soft set.
-SOFT_FORMATS = ("vpr-tutorial",)
 
 #: The rate token (and ``fps`` value) of every source frame, at the video's own rate.
 NATIVE = "native"
@@ -218,14 +244,13 @@ def load_benchmark(path: str | Path) -> Benchmark:
         where = "/".join(str(p) for p in exc.absolute_path) or "(top level)"
         raise InputError(path, f"invalid benchmark definition at {where}: {exc.message}") from exc
     frames = {"fps": 1, "width": 64, "height": 32, **raw.get("frames", {})}
-    ground_truth = {"max_gap_s": 3, **raw["ground_truth"]}
-    traversals = raw["traversals"]
-    if ground_truth["kind"] == "utm":
-        from placebench.readers.utm import RADIUS_M
-
-        # UTM-named images carry no frame number: they are taken in file-name order
-        ground_truth = {"radius_m": RADIUS_M, **ground_truth}
-        traversals = {name: {"order": "name", **spec} for name, spec in traversals.items()}
+    truth_class = _kind_class(path, "ground_truth", raw["ground_truth"], "truth")
+    _check_soft_tolerance(path, raw["ground_truth"])
+    _validate_part(path, raw["ground_truth"], truth_class.schema(), "ground_truth")
+    for name, spec in raw["protocols"].items():
+        _validate_part(path, spec, _kind_class(path, f"protocols/{name}", spec, "protocols").schema(),
+                       f"protocols/{name}")
+    ground_truth, traversals = truth_class({"max_gap_s": 3, **raw["ground_truth"]}).with_defaults(raw["traversals"])
     bench = Benchmark(
         name=raw["name"],
         title=raw["title"],
@@ -241,33 +266,72 @@ def load_benchmark(path: str | Path) -> Benchmark:
         loop_closure=({"exclusion_frames": 30, **raw["loop_closure"]} if "loop_closure" in raw else None),
         route_map=raw.get("route_map"),
         statistics=raw.get("statistics", {}),
+        views=parse_views(raw.get("views")),
+        view_sets={**DEFAULT_VIEW_SETS, **{name: tuple(views) for name, views in raw.get("view_sets", {}).items()}},
     )
     _check_references(bench)
     return bench
 
 
-def _check_views(bench: Benchmark) -> None:
-    """Every view of the viewpoint test must fit the benchmark's frames."""
-    from placebench.views import VIEWS, view
+def _kind_class(path: Path, where: str, spec: dict, package: str) -> type:
+    """The registered class of ``spec["kind"]`` (``package``: ``protocols`` or ``truth``)."""
+    from placebench import protocols, truth
 
+    registry = {"protocols": protocols.REGISTRY, "truth": truth.REGISTRY}[package]
+    try:
+        return registry.get(spec["kind"])
+    except UnknownKindError as exc:
+        raise InputError(path, f"invalid benchmark definition at {where}/kind: {exc}") from None
+
+
+def _validate_part(path: Path, raw: dict, schema: dict, where: str) -> None:
+    try:
+        jsonschema.validate(raw, schema)
+    except jsonschema.ValidationError as exc:
+        inner = "/".join(str(p) for p in exc.absolute_path)
+        raise InputError(path, f"invalid benchmark definition at {where}{'/' + inner if inner else ''}: "
+                               f"{exc.message}") from exc
+
+
+def _check_views(bench: Benchmark) -> None:
+    """Every view a protocol runs fits the frames; sets name known views; the ranked protocol runs
+    the viewpoint test."""
+    path = bench.source
+    for name, views in bench.view_sets.items():
+        unknown = [v for v in views if v not in bench.views]
+        if unknown:
+            raise InputError(path, f"view set {name!r} names unknown view(s) {', '.join(unknown)}; "
+                                   f"views: {', '.join(bench.views)}")
+    for protocol, spec in bench.protocols.items():
+        unknown = [s for s in spec.get("view_sets", ()) if s not in bench.view_sets]
+        if unknown:
+            raise InputError(path, f"protocol {protocol!r} names unknown view set(s) {', '.join(unknown)}; "
+                                   f"sets: {', '.join(bench.view_sets)}")
+        ranked = spec.get("ranked") or protocol == bench.ranked_protocol()
+        if ranked and VIEWPOINT not in spec.get("view_sets", bench.view_sets):
+            raise InputError(path, f"protocol {protocol!r} ranks the leaderboard, so its view_sets must include "
+                                   f"{VIEWPOINT!r} (the viewpoint test)")
     width = int(bench.frames["width"])
-    for name in VIEWS:
-        spec = view(name, width=width)
-        for side, columns in (("database", spec.db_columns), ("query", spec.query_columns)):
-            if columns is not None and (columns[0] < 0 or columns[1] > width or columns[1] - columns[0] < 1):
-                raise InputError(
-                    bench.source, f"frames.width {width} is too narrow for view {name!r}: its {side} crop takes "
-                                  f"columns {columns[0]}..{columns[1] - 1}, and every benchmark runs every view of "
-                                  "the viewpoint test")
+    for name in bench.view_names():
+        reason = misfit(bench.view(name), width=width)
+        if reason:
+            raise InputError(path, f"view {name!r}: {reason}, and every view of a protocol's view sets is run")
 
 
 def _check_soft_tolerance(path: Path, gt: dict) -> None:
     """A soft tolerance belongs to its kind of ground truth and is at least the hard one."""
-    soft_key, hard_key = SOFT_KEYS.get(gt["kind"]), HARD_KEYS.get(gt["kind"])
-    for key in sorted(set(SOFT_KEYS.values()) - {soft_key}):
+    from placebench.truth import REGISTRY
+
+    kind = REGISTRY.get(gt["kind"])
+    soft_keys = {cls.soft_key for cls in REGISTRY.classes().values() if cls.soft_key}
+    for key in sorted(soft_keys - {kind.soft_key}):
         if key in gt:
             raise InputError(path, f"ground_truth of kind {gt['kind']!r} takes no {key}"
-                                   + (f" (its soft tolerance is {soft_key})" if soft_key else ""))
+                                   + (f" (its soft tolerance is {kind.soft_key})" if kind.soft_key else ""))
+
+
+def _check_soft_at_least_hard(path: Path, truth) -> None:
+    gt, soft_key, hard_key = truth.spec, truth.soft_key, truth.hard_key
     if soft_key in gt and hard_key in gt and gt[soft_key] < gt[hard_key]:
         raise InputError(path, f"ground_truth {soft_key} {gt[soft_key]:g} is smaller than {hard_key} "
                                f"{gt[hard_key]:g}: the soft set must hold the hard one")
@@ -275,28 +339,10 @@ def _check_soft_tolerance(path: Path, gt: dict) -> None:
 
 def _check_references(bench: Benchmark) -> None:
     path = bench.source
-    gt = bench.ground_truth
-    if gt["kind"] == "position":
-        if "radius_m" not in gt:
-            raise InputError(path, "ground_truth of kind 'position' needs radius_m")
-        no_gps = [name for name, spec in bench.traversals.items() if "gps" not in spec]
-        if no_gps:
-            raise InputError(path, f"position ground truth needs a gps log for traversal(s) {', '.join(no_gps)}")
-    if gt["kind"] == "frame_sync" and "tolerance_frames" not in gt:
-        raise InputError(path, "ground_truth of kind 'frame_sync' needs tolerance_frames")
-    if gt["kind"] == "pairs" and "file" not in gt:
-        raise InputError(path, "ground_truth of kind 'pairs' needs file")
-    if gt["kind"] == "utm":
-        videos = [name for name, spec in bench.traversals.items() if "images" not in spec]
-        if videos:
-            raise InputError(path, f"ground_truth of kind 'utm' reads UTM-named images; traversal(s) "
-                                   f"{', '.join(videos)} are not image folders")
-    _check_soft_tolerance(path, gt)
-    _check_views(bench)
+    truth = bench.truth
+    truth.check(bench, source=path)
+    _check_soft_at_least_hard(path, truth)
     for case in bench.cases():
-        if case.kind == "season_pairs" and case.db_traversal == case.query_traversal:
-            raise InputError(path, f"protocol {case.protocol!r} pairs traversal {case.db_traversal!r} with itself: "
-                                   "every query would find itself (R@1 = 1); pair two different traversals")
         for traversal in (case.db_traversal, case.query_traversal):
             if traversal not in bench.traversals:
                 raise InputError(
@@ -304,8 +350,9 @@ def _check_references(bench: Benchmark) -> None:
                     f"protocol {case.protocol!r} names unknown traversal {traversal!r}; "
                     f"defined: {', '.join(bench.traversals)}",
                 )
-        if case.kind == "alternate_split" and "video" not in bench.traversals[case.db_traversal]:
-            raise InputError(path, f"protocol {case.protocol!r}: the alternate-frame split needs a video traversal")
+    for name in bench.protocols:
+        bench.protocol(name).check(bench, source=path)
+    _check_views(bench)
     for spec in bench.adapters:
         try:
             make_adapter(spec)
@@ -317,10 +364,11 @@ def _check_references(bench: Benchmark) -> None:
     for experiment, spec in bench.experiments.items():
         sides = [side.strip().partition("@") for text in spec.get("claim", {}).get("expect", [])
                  for side in text.split(">")]
-        unknown_views = [view for _, _, view in sides if view and view not in VIEWS]
+        run = bench.view_names(bench.ranked_protocol())
+        unknown_views = [view for _, _, view in sides if view and view not in run]
         if unknown_views:
             raise InputError(path, f"experiment {experiment!r}: its claim names unknown view(s) "
-                                   f"{', '.join(unknown_views)}; views: {', '.join(VIEWS)}")
+                                   f"{', '.join(unknown_views)}; views: {', '.join(run)}")
         unlisted = [a for a in [*spec["adapters"], *(adapter for adapter, _, _ in sides)] if output_name(a) not in names]
         if unlisted:
             raise InputError(path, f"experiment {experiment!r} names adapters not in the benchmark's adapters: "

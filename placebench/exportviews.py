@@ -24,7 +24,7 @@ import pandas as pd
 from placebench.benchmark import Benchmark, load_benchmark
 from placebench.descriptors import image_set_digest, matches_path, write_index
 from placebench.errors import InputError
-from placebench.views import VIEWS, apply_view
+from placebench.views import apply_view
 
 
 def _case_tables(bench: Benchmark, case, *, data_dir: Path, work: Path):
@@ -32,26 +32,24 @@ def _case_tables(bench: Benchmark, case, *, data_dir: Path, work: Path):
     from placebench.pipeline import build_case, extract_traversal
     from placebench.workflow import traversal_positions
 
-    frames, positions = {}, {}
-    for traversal in dict.fromkeys((case.db_traversal, case.query_traversal)):
-        frames[traversal] = work / f"{traversal}-{case.rate}.parquet"
-        if not frames[traversal].exists():
-            extract_traversal(bench, traversal, case.rate, data_dir=data_dir, out=frames[traversal])
-        spec = bench.traversals[traversal]
-        if case.kind == "season_pairs" and bench.ground_truth["kind"] == "position":
-            positions[traversal] = work / f"{traversal}-{case.rate}.positions.parquet"
+    def frames(traversal):
+        path = work / f"{traversal}-{case.rate}.parquet"
+        if not path.exists():
+            extract_traversal(bench, traversal, case.rate, data_dir=data_dir, out=path)
+        return str(path)
+
+    def positions(traversal):
+        path = work / f"{traversal}-{case.rate}.positions.parquet"
+        if not path.exists():
+            spec = bench.traversals[traversal]
             card = str(data_dir / spec["gps_clock_card"]) if "gps_clock_card" in spec else None
-            traversal_positions(traversal, spec, frames=str(frames[traversal]), gps=str(data_dir / spec["gps"]),
-                                card=card, max_gap_s=bench.ground_truth["max_gap_s"],
-                                out=str(positions[traversal]))
-    gt_file = data_dir / bench.ground_truth["file"] if bench.ground_truth["kind"] == "pairs" else None
-    folders = {t: data_dir / bench.traversals[t]["images"] if "images" in bench.traversals[t] else None
-               for t in (case.db_traversal, case.query_traversal)}
+            traversal_positions(traversal, spec, frames=frames(traversal), gps=str(data_dir / spec["gps"]),
+                                card=card, max_gap_s=bench.ground_truth["max_gap_s"], out=str(path))
+        return str(path)
+
+    inputs = bench.protocol(case.protocol).inputs(bench, case, data_dir=data_dir, frames=frames, positions=positions)
     out = {side: work / f"case-{side}.parquet" for side in ("db", "query", "gt")}
-    build_case(bench, case, db_frames=frames[case.db_traversal], query_frames=frames[case.query_traversal],
-               db_positions=positions.get(case.db_traversal), query_positions=positions.get(case.query_traversal),
-               gt_file=gt_file, db_images=folders[case.db_traversal], query_images=folders[case.query_traversal],
-               out_db=out["db"], out_query=out["query"], out_gt=out["gt"])
+    build_case(bench, case, **inputs, out_db=out["db"], out_query=out["query"], out_gt=out["gt"])
     return read_frame_table(out["db"]).images, read_frame_table(out["query"]).images
 
 
@@ -74,8 +72,9 @@ def export_views(definition: str | Path, *, data_dir: str | Path, out: str | Pat
     with tempfile.TemporaryDirectory(prefix="placebench-views-") as scratch:
         for case in bench.cases():
             db, query = _case_tables(bench, case, data_dir=data_dir, work=Path(scratch))
-            for name in VIEWS:
-                views = dict(zip(("db", "query"), apply_view(db, query, name)))
+            for spec in bench.views_of(case.protocol):
+                name = spec.name
+                views = dict(zip(("db", "query"), apply_view(db, query, spec)))
                 for side, images in views.items():
                     _write_images(images, staging / case.protocol / case.pair / name / side)
                     digest = image_set_digest(images)

@@ -25,7 +25,7 @@ import numpy as np
 
 from placebench.atomic import atomic_path, write_json
 from placebench.errors import InputError
-from placebench.views import view
+from placebench.views import View, view, view_name
 
 SIDES = ("db", "query")
 FULL_WINDOW = "full"
@@ -47,8 +47,9 @@ def window_columns(name: str) -> tuple[int, int] | None:
     return int(found["left"]), int(found["right"])
 
 
-def view_windows(name: str, *, width: int) -> tuple[str, str]:
-    """(database window, query window) of view ``name`` for images ``width`` columns wide."""
+def view_windows(name: str | View, *, width: int) -> tuple[str, str]:
+    """(database window, query window) of view ``name`` (a :class:`~placebench.views.View`, or a
+    default view's name) for images ``width`` columns wide."""
     spec = view(name, width=width)
     return window_name(spec.db_columns), window_name(spec.query_columns)
 
@@ -75,14 +76,14 @@ def provenance_file(features: str | Path) -> Path:
     return Path(features).with_suffix(".json")
 
 
-def case_feature_files(directory: str | Path, *, describer: str, views: Sequence[str],
+def case_feature_files(directory: str | Path, *, describer: str, views: Sequence[str | View],
                        width: int) -> dict[str, tuple[str, str]]:
     """view -> (database features file, query features file) of a case whose features live in
     ``directory``, for images ``width`` columns wide."""
     files = {}
-    for name in views:
-        db_window, query_window = view_windows(name, width=width)
-        files[name] = (feature_file(directory, side="db", describer=describer, window=db_window),
+    for spec in views:
+        db_window, query_window = view_windows(spec, width=width)
+        files[view_name(spec)] = (feature_file(directory, side="db", describer=describer, window=db_window),
                        feature_file(directory, side="query", describer=describer, window=query_window))
     return files
 
@@ -96,8 +97,10 @@ def _pixels_digest(images: np.ndarray) -> str:
     return digest.hexdigest()
 
 
-def side_windows(side: str, *, views: Sequence[str], width: int) -> list[str]:
-    """The distinct windows the views see of one side (``db`` or ``query``), in view order."""
+def side_windows(side: str, *, views: Sequence[str | View], width: int) -> list[str]:
+    """The distinct windows the views see of one side (``db`` or ``query``), in view order; the
+    views are :class:`~placebench.views.View` objects (a benchmark's
+    :meth:`~placebench.benchmark.Benchmark.views_of`) or default views' names."""
     found = [view_windows(name, width=width)[SIDES.index(side)] for name in views]
     return list(dict.fromkeys(found))
 

@@ -6,8 +6,8 @@ on bad input, so a failed job leaves no output behind.
 
 from __future__ import annotations
 
-import dataclasses
 import json
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -19,12 +19,11 @@ from placebench import metrics
 from placebench.adapters import Matches
 from placebench.atomic import atomic_path
 from placebench.benchmark import Benchmark, Case, fps_of
-from placebench.cases import CaseData, alternate_split_positions, frames_of_fraction, write_case
+from placebench.cases import write_case
 from placebench.errors import InputError
 from placebench.frametable import read_frame_table, write_frame_table
-from placebench.groundtruth import by_frame_sync, from_pairs
 from placebench.registry import display_label, make_adapter, output_name
-from placebench.views import apply_view
+from placebench.views import View, apply_view, view
 
 TABLE_META = b"placebench"
 
@@ -99,171 +98,19 @@ def frame_positions(frames: str | Path, gps: str | Path, *, clock_at_video_start
 # -- cases ---------------------------------------------------------------------------------------
 
 
-def build_case(bench: Benchmark, case: Case, *, db_frames: str | Path, query_frames: str | Path,
-               db_positions: str | Path | None = None, query_positions: str | Path | None = None,
-               gt_file: str | Path | None = None, db_images: str | Path | None = None,
-               query_images: str | Path | None = None,
-               out_db: str | Path, out_query: str | Path, out_gt: str | Path, out_soft: str | Path | None = None) -> None:
+def build_case(bench: Benchmark, case: Case, *, out_db: str | Path, out_query: str | Path, out_gt: str | Path,
+               out_soft: str | Path | None = None, **inputs: str | Path | None) -> None:
     """Materialise one case: database and query frames and the ground truth between them.
 
-    ``db_positions``/``query_positions`` are needed for ground truth by position, ``gt_file`` for
-    ground truth from a pairs file, ``db_images``/``query_images`` (the traversals' folders) for
-    ground truth from UTM-named images. ``out_soft`` receives the soft ground truth (the hard one
-    where the benchmark has no soft tolerance; an alternate-frame split has none).
+    ``inputs`` are the files the case's protocol asks for by name
+    (:meth:`placebench.protocols.Protocol.inputs`: ``db_frames``, ``query_frames`` and, for a season
+    pair, what the ground truth needs, such as ``db_positions``/``query_positions``, ``gt_file`` or
+    ``db_images``/``query_images``); None values are left out. ``out_soft`` receives the soft
+    ground truth (the hard one where the benchmark has no soft tolerance).
     """
-    if case.kind == "alternate_split":
-        data = _alternate_case(case, read_frame_table(db_frames), source=bench.source)
-    else:
-        db, query = read_frame_table(db_frames), read_frame_table(query_frames)
-        for table, path in ((db, db_frames), (query, query_frames)):
-            if len(table) == 0:
-                raise InputError(path, "traversal has no frames")
-        db, truth, soft = _pair_ground_truth(bench, db, query, db_positions=db_positions,
-                                             query_positions=query_positions, gt_file=gt_file,
-                                             images=(db_images, query_images))
-        data = CaseData(db, query, truth, soft)
+    files = {name: path for name, path in inputs.items() if path is not None}
+    data = bench.protocol(case.protocol).build(bench, case, files)
     write_case(data, db=out_db, query=out_query, gt=out_gt, soft=out_soft)
-
-
-def _alternate_case(case: Case, table, *, source) -> CaseData:
-    """Database = frames k*step, query = frames k*step + offset. At the native rate these are source
-    frame numbers (every decoded frame is in the table); at a resampled rate, positions in the table."""
-    fps = fps_of(case.rate)
-    rate = fps if fps is not None else table.recipe.get("source_fps")
-    step = alternate_step(case, rate=rate, source=source)
-    offset = frames_of_fraction(step, case.offset, source=source)
-    if fps is None:
-        db_pos, query_pos = _split_by_frame_number(table.frame_index, step=step, offset=offset, source=source)
-    else:
-        db_pos, query_pos = alternate_split_positions(len(table), step=step, offset=offset)
-    if len(db_pos) == 0:
-        raise InputError(source, f"traversal {case.db_traversal!r} is too short for a {step}-frame step")
-    k = np.arange(len(db_pos), dtype=np.int64)
-    same_k = by_frame_sync(k, k, tolerance_frames=case.tolerance_frames)
-    gt = from_pairs(same_k.query_pos, same_k.db_pos, n_db=len(k), n_query=len(k), kind="alternate_split",
-                    reference_db=same_k.reference_db,
-                    tolerance={"rule": "same k", "k_within": case.tolerance_frames, "step_frames": step,
-                               "offset_frames": offset, "fps": fps if fps is not None else "native",
-                               "source_fps": rate})
-    return CaseData(table.select(db_pos), table.select(query_pos), gt)
-
-
-def alternate_step(case: Case, *, rate: float | None, source) -> int:
-    """The split's step in frames: ``step_frames``, or ``step_s`` times the frame rate when that is a
-    whole number of frames (to 1e-6 frame); otherwise an error naming ``source``."""
-    if case.step_frames is not None:
-        return int(case.step_frames)
-    if rate is None:
-        raise InputError(source, "the video's frame rate is unknown, so step_s cannot be converted: give step_frames")
-    frames = case.step_s * rate
-    if abs(frames - round(frames)) > 1e-6 or round(frames) < 2:
-        raise InputError(source, f"protocol {case.protocol!r}: step_s {case.step_s:g} s at {rate:g} fps is "
-                                 f"{frames:g} frames, not a whole number; give step_frames instead")
-    return int(round(frames))
-
-
-def _split_by_frame_number(frame_index: np.ndarray, *, step: int, offset: int, source) -> tuple[np.ndarray, np.ndarray]:
-    """Table positions of source frames k*step (database) and k*step + offset (query), for every k
-    where both exist; an error if a source frame between them is missing."""
-    frame_index = np.asarray(frame_index, dtype=np.int64)
-    if len(frame_index) and not np.array_equal(frame_index, np.arange(frame_index[0], frame_index[0] + len(frame_index))):
-        raise InputError(source, "frames at the native rate must be consecutive source frames")
-    first = int(frame_index[0]) if len(frame_index) else 0
-    db_pos, query_pos = alternate_split_positions(len(frame_index) + first, step=step, offset=offset)
-    keep = db_pos >= first
-    return db_pos[keep] - first, query_pos[keep] - first
-
-
-def _pair_ground_truth(bench, db, query, *, db_positions, query_positions, gt_file, images=(None, None)):
-    """(database table, hard ground truth, soft ground truth) of a season pair. With ground truth
-    by position the database keeps only its frames that have a position: a match to a frame of
-    unknown place could be neither right nor wrong, so no adapter is offered one (how many were
-    left out is counted). Without a soft tolerance the soft truth is the hard one."""
-    from placebench.softtruth import frame_sync_hard_soft, position_hard_soft
-
-    spec = bench.ground_truth
-    if spec["kind"] == "frame_sync":
-        _check_same_frames(db, query)
-        truth = frame_sync_hard_soft(db.frame_index, query.frame_index, tolerance_frames=int(spec["tolerance_frames"]),
-                                     soft_tolerance_frames=spec.get("soft_tolerance_frames"))
-        return db, truth.hard, truth.soft
-    if spec["kind"] == "pairs":
-        return (db, *_pairs_file_truth(spec, gt_file, n_db=len(db), n_query=len(query)))
-    if spec["kind"] == "utm":
-        db_xy, query_xy = _utm_xy(bench, images, tables=(db, query))
-        truth = position_hard_soft(db_xy, query_xy, radius_m=float(spec["radius_m"]),
-                                   soft_radius_m=spec.get("soft_radius_m"))
-        return db, truth.hard, truth.soft
-    from placebench.gps import local_xy
-
-    db_pos = pd.read_parquet(db_positions)
-    query_pos = pd.read_parquet(query_positions)
-    for table, positions, path in ((db, db_pos, db_positions), (query, query_pos, query_positions)):
-        if len(positions) != len(table):
-            raise InputError(path, f"has {len(positions)} positions for {len(table)} frames")
-    origin = _first_valid(db_pos, source=db_positions)
-    db_xy = np.column_stack(local_xy(db_pos["lat_deg"].to_numpy(), db_pos["lon_deg"].to_numpy(), origin_deg=origin))
-    query_xy = np.column_stack(
-        local_xy(query_pos["lat_deg"].to_numpy(), query_pos["lon_deg"].to_numpy(), origin_deg=origin))
-    placed = np.flatnonzero(np.isfinite(db_xy).all(axis=1))
-    truth = position_hard_soft(db_xy[placed], query_xy, radius_m=float(spec["radius_m"]),
-                               soft_radius_m=spec.get("soft_radius_m"))
-    extra = {"db_without_position": int(len(db_xy) - len(placed))}
-    hard, soft = (dataclasses.replace(t, counts={**t.counts, **extra}) for t in (truth.hard, truth.soft))
-    return db.select(placed), hard, soft
-
-
-def _pairs_file_truth(spec, gt_file, *, n_db: int, n_query: int):
-    """(hard, soft) ground truth of a pairs file; soft from the files that store it (the VPR tutorial's GTsoft)."""
-    if spec.get("format") == "vpr-tutorial":
-        from placebench.readers.tutorial import read_tutorial_npz
-
-        truth = read_tutorial_npz(gt_file, n_db=n_db, n_query=n_query)
-        return truth.hard, truth.soft
-    from placebench.gtfiles import read_pairs_file
-
-    hard = read_pairs_file(gt_file, fmt=spec.get("format", "csv"), n_db=n_db, n_query=n_query,
-                           out_of_range=spec.get("out_of_range", "refuse"))
-    return hard, hard
-
-
-def _utm_xy(bench, images, *, tables):
-    """UTM (east, north) of the database and query frames, from their folders' image names."""
-    from placebench.readers.utm import utm_positions
-
-    found = []
-    for folder, table, name in zip(images, tables, ("database", "query"), strict=True):
-        if folder is None:
-            raise InputError(bench.source, f"ground truth of kind 'utm' needs the {name} image folder")
-        xy, zone = utm_positions(folder, order=table.recipe.get("order", "name"))
-        if len(xy) != len(table):
-            raise InputError(folder, f"has {len(xy)} UTM-named images, its frame table {len(table)} frames")
-        found.append((xy, zone))
-    (db_xy, db_zone), (query_xy, query_zone) = found
-    if db_zone != query_zone:
-        raise InputError(images[1], f"images are in UTM zone {query_zone}, the database's ({images[0]}) in "
-                                    f"{db_zone}; distances across zones are not in metres")
-    return db_xy, query_xy
-
-
-def _check_same_frames(db, query) -> None:
-    """Frame-synchronised traversals must hold the same frame indices."""
-    for table, other in ((query, db), (db, query)):
-        missing = np.setdiff1d(other.frame_index, table.frame_index)
-        if len(missing):
-            first = ", ".join(str(int(i)) for i in missing[:5])
-            raise InputError(
-                table.recipe.get("source", "traversal"),
-                f"lacks {len(missing)} frame indices that {other.recipe.get('source', 'its partner')} has "
-                f"(first: {first})",
-            )
-
-
-def _first_valid(positions: pd.DataFrame, *, source) -> tuple[float, float]:
-    valid = positions.dropna(subset=["lat_deg", "lon_deg"])
-    if valid.empty:
-        raise InputError(source, "no frame of the database traversal has a GPS position")
-    return float(valid["lat_deg"].iloc[0]), float(valid["lon_deg"].iloc[0])
 
 
 # -- adapters ------------------------------------------------------------------------------------
@@ -271,8 +118,11 @@ def _first_valid(positions: pd.DataFrame, *, source) -> tuple[float, float]:
 
 def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: dict[str, str | Path],
                 plan: str | Path | None = None, tiles: list[str | Path] | None = None,
-                features: str | Path | None = None, case: str | None = None) -> None:
-    """Run one adapter on a case, once per view; ``views`` maps view name -> output path.
+                features: str | Path | None = None, case: str | None = None,
+                windows: Mapping[str, View] | None = None) -> None:
+    """Run one adapter on a case, once per view; ``views`` maps view name -> output path and
+    ``windows`` view name -> its :class:`~placebench.views.View` (the benchmark's
+    :meth:`~placebench.benchmark.Benchmark.views_of`; without it, the default views).
 
     With ``plan`` (the case's tile plan, for an adapter that :mod:`placebench.tiles` can tile) the
     matches come from the tiles: ``tiles`` lists every tile file in the plan's order; without
@@ -291,33 +141,34 @@ def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: 
         adapter = make_adapter(adapter_spec)
     names = list(views)
     db_table, query_table = read_frame_table(db), read_frame_table(query)
-    impossible = {name: reason for name in names
+    specs = [windows[name] if windows is not None else view(name, width=db_table.width) for name in names]
+    impossible = {spec.name: reason for spec in specs
                   if (reason := view_not_possible(adapter, *apply_view(db_table.images[:1], query_table.images[:1],
-                                                                       name)))}
+                                                                       spec)))}
     if plan is not None and tiles:
         tile_plan = read_tile_plan(plan)
         if len(tiles) != len(tile_plan.tiles):
             raise InputError(plan, f"plans {len(tile_plan.tiles)} tiles, {len(tiles)} tile files given")
-        found = match_case(adapter, None, None, plan=tile_plan, views=names,
+        found = match_case(adapter, None, None, plan=tile_plan, views=specs,
                            tiles=dict(zip(tile_plan.tiles, tiles)), skip=list(impossible), label=adapter_spec,
                            case=case)
     elif plan is not None and features is not None:
         tile_plan = read_case_plan(plan, db=db, n_db=len(db_table), query=query, n_query=len(query_table))
         found = match_case_features(adapter, case_features(adapter_spec, plan=tile_plan, features=features,
-                                                           width=db_table.width, views=names),
-                                    plan=tile_plan, views=names, skip=list(impossible), label=adapter_spec, case=case)
+                                                           width=db_table.width, views=specs),
+                                    plan=tile_plan, views=specs, skip=list(impossible), label=adapter_spec, case=case)
     elif plan is not None:
         tile_plan = read_case_plan(plan, db=db, n_db=len(db_table), query=query, n_query=len(query_table))
-        found = match_case(adapter, db_table.images, query_table.images, plan=tile_plan, views=names,
+        found = match_case(adapter, db_table.images, query_table.images, plan=tile_plan, views=specs,
                            skip=list(impossible), label=adapter_spec, case=case)
     else:
         db_images, query_images = read_only(db_table.images), read_only(query_table.images)
         found = {}
-        for name in names:
-            if name in impossible:
+        for spec in specs:
+            if spec.name in impossible:
                 continue
-            with guard(adapter_spec, case=case, view=name):
-                found[name] = adapter.match(*apply_view(db_images, query_images, name))
+            with guard(adapter_spec, case=case, view=spec.name):
+                found[spec.name] = adapter.match(*apply_view(db_images, query_images, spec))
     for name in found:
         with guard(adapter_spec, case=case, view=name):
             check_matches(found[name], n_db=len(db_table), n_query=len(query_table))
@@ -484,7 +335,7 @@ def loop_closure(bench: Benchmark, sequence: str, adapter_spec: str, *, frames: 
     self_similarity_figure(distances, path=out_figure, title=f"{sequence}: {adapter.label} self-similarity")
     row = {"benchmark": bench.name, "sequence": sequence, "adapter": output_name(adapter_spec),
            "label": display_label(adapter_spec), "exclusion_frames": exclusion, "n_frames": len(images)}
-    place = _sequence_places(bench, tables, positions)
+    place = bench.truth.loop_places(tables, positions)
     if place is not None:
         xy, radius = place
         truth = loop_ground_truth(xy, radius_m=radius, exclusion_frames=exclusion)
@@ -493,19 +344,3 @@ def loop_closure(bench: Benchmark, sequence: str, adapter_spec: str, *, frames: 
                     "recall_at_100_precision": metrics.recall_at_full_precision(curve),
                     "f1_max": metrics.f1_max(curve)})
     write_table(pd.DataFrame([row]), out_metrics)
-
-
-def _sequence_places(bench, tables, positions):
-    """(xy (n, 2), radius) of a sequence's frames, or None where the benchmark has no place ground truth."""
-    spec = bench.ground_truth
-    if spec["kind"] == "frame_sync":
-        index = np.concatenate([t.frame_index for t in tables]).astype(np.float64)
-        return np.column_stack([index, np.zeros_like(index)]), float(spec["tolerance_frames"])
-    if spec["kind"] != "position":
-        return None
-    from placebench.gps import local_xy
-
-    frame = pd.concat([pd.read_parquet(path) for path in positions], ignore_index=True)
-    origin = _first_valid(frame, source=positions[0])
-    xy = np.column_stack(local_xy(frame["lat_deg"].to_numpy(), frame["lon_deg"].to_numpy(), origin_deg=origin))
-    return xy, float(spec["radius_m"])

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import html
 import re
-from fractions import Fraction
+from collections.abc import Sequence
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,7 +25,7 @@ from placebench.benchmark import Benchmark  # noqa: E402
 from placebench.pipeline import outcomes_of_frame  # noqa: E402
 from placebench.registry import output_name  # noqa: E402
 from placebench.stats import BootstrapSettings, format_interval, holm, interval, paired_p_value, resampled  # noqa: E402
-from placebench.views import CROP_SHIFTS, CROP_VIEWS, FULL, OFFSET40  # noqa: E402
+from placebench.views import DEFAULT_VIEW_SETS, FULL, OFFSET40, VIEWPOINT, View, view  # noqa: E402
 
 MAIN_METRICS = ("auc_pr", "recall_at_100_precision", "f1_max", "recall_at_1", "recall_at_5", "recall_at_10",
                 "recall_at_20", "match_accuracy")
@@ -49,6 +49,8 @@ INTERVAL_METRICS = {
 }
 #: Columns of the leaderboard whose figure is shown with its interval.
 LEADERBOARD_INTERVALS = ("auc_pr", "recall_at_1", "recall_at_5", "recall_at_10", "recall_at_20")
+#: The crop-shift series of a definition that declares no views (crop48-s0 .. s6).
+DEFAULT_CROPS = tuple(v for v in map(view, DEFAULT_VIEW_SETS[VIEWPOINT]) if v.is_crop_shift)
 SEQUENCE_NOTE = ("R@5, R@10 and R@20 are n/a for sequence methods (SeqSLAM, seq(...)): the sequence search "
                  "returns one best-scoring trajectory per query, and a runner-up start is not a ranked "
                  "alternative (it is taken outside a window around the best only to score the best's "
@@ -96,7 +98,7 @@ class Intervals:
 
 
 def _adapter_summary(rows: pd.DataFrame, *, intervals: Intervals | None = None, protocol: str = "",
-                     adapter: str = "") -> dict:
+                     adapter: str = "", crops: Sequence[View] = DEFAULT_CROPS) -> dict:
     """One adapter's label, main metrics on the full images and recall@1 per crop shift, means over
     pairs; with ``intervals``, ``<label> lo`` and ``<label> hi`` for the figures that have one."""
     full = rows[rows["view"] == FULL]
@@ -108,13 +110,13 @@ def _adapter_summary(rows: pd.DataFrame, *, intervals: Intervals | None = None, 
             if intervals is not None and m in LEADERBOARD_INTERVALS:
                 low, high = intervals.interval(protocol, pairs, adapter, FULL, m)
                 summary[f"{METRIC_LABELS[m]} lo"], summary[f"{METRIC_LABELS[m]} hi"] = low, high
-    for shift, view_name in zip(CROP_SHIFTS, CROP_VIEWS):
-        summary[f"R@1 crop s{shift}"] = rows[rows["view"] == view_name]["recall_at_1"].mean()
+    for crop in crops:
+        summary[f"R@1 crop s{crop.shift}"] = rows[rows["view"] == crop.name]["recall_at_1"].mean()
     return summary
 
 
-def leaderboard(metrics: pd.DataFrame, *, protocol: str, adapters: list[str],
-                intervals: Intervals | None = None) -> tuple[pd.DataFrame, dict[str, list[str]]]:
+def leaderboard(metrics: pd.DataFrame, *, protocol: str, adapters: list[str], intervals: Intervals | None = None,
+                crops: Sequence[View] = DEFAULT_CROPS) -> tuple[pd.DataFrame, dict[str, list[str]]]:
     """Ranked table of adapters and the unranked ones with the views they lack.
 
     Parameters
@@ -123,6 +125,7 @@ def leaderboard(metrics: pd.DataFrame, *, protocol: str, adapters: list[str],
     protocol : the protocol whose pairs rank the adapters.
     adapters : the adapters expected.
     intervals : where given, the interval bounds of the AUC-PR and recall@N columns.
+    crops : the viewpoint test's crop-shift series (:meth:`placebench.benchmark.Benchmark.crop_series`).
     """
     rows = metrics[metrics["protocol"] == protocol]
     pairs = sorted(rows["pair"].unique())
@@ -132,14 +135,14 @@ def leaderboard(metrics: pd.DataFrame, *, protocol: str, adapters: list[str],
         missing = [
             f"{pair}:{view}"
             for pair in pairs
-            for view in (FULL, *CROP_VIEWS)
+            for view in (FULL, *(crop.name for crop in crops))
             if mine[(mine["pair"] == pair) & (mine["view"] == view)].empty
         ]
         if missing:
             unranked[adapter] = missing
             continue
         ranked.append({"adapter": adapter, **_adapter_summary(mine, intervals=intervals, protocol=protocol,
-                                                             adapter=adapter)})
+                                                             adapter=adapter, crops=crops)})
     table = pd.DataFrame(ranked)
     if not table.empty:
         table = table.sort_values(["AUC-PR", "adapter"], ascending=[False, True], kind="stable").reset_index(drop=True)
@@ -305,9 +308,10 @@ def _display(table: pd.DataFrame, *, percent: bool = False) -> pd.DataFrame:
     return shown
 
 
-def _per_view_table(metrics: pd.DataFrame, *, protocol: str, pairs: list[str], intervals: Intervals) -> pd.DataFrame:
+def _per_view_table(metrics: pd.DataFrame, *, protocol: str, pairs: list[str], intervals: Intervals,
+                    crops: Sequence[View] = DEFAULT_CROPS) -> pd.DataFrame:
     """Recall@1 per adapter and view of the viewpoint test, with interval columns."""
-    table = crop_shift_table(metrics, protocol=protocol)
+    table = crop_shift_table(metrics, protocol=protocol, crops=crops)
     by_label = {label: adapter for adapter, label in
                 metrics[metrics["protocol"] == protocol][["adapter", "label"]].drop_duplicates().itertuples(index=False)}
     out = {"adapter": table["adapter"]}
@@ -320,25 +324,27 @@ def _per_view_table(metrics: pd.DataFrame, *, protocol: str, pairs: list[str], i
     return pd.DataFrame(out)
 
 
-def crop_shift_table(metrics: pd.DataFrame, *, protocol: str, metric: str = "recall_at_1") -> pd.DataFrame:
-    """Mean ``metric`` over the protocol's pairs: one row per adapter, one column per view."""
+def crop_shift_table(metrics: pd.DataFrame, *, protocol: str, metric: str = "recall_at_1",
+                     crops: Sequence[View] = DEFAULT_CROPS) -> pd.DataFrame:
+    """Mean ``metric`` over the protocol's pairs: one row per adapter, one column per view (the full
+    images and the crop-shift series ``crops``)."""
     rows = metrics[metrics["protocol"] == protocol]
     table = rows.pivot_table(index="label", columns="view", values=metric, aggfunc="mean")
-    order = [v for v in (FULL, *CROP_VIEWS) if v in table.columns]
+    order = [v for v in (FULL, *(crop.name for crop in crops)) if v in table.columns]
     return table[order].reset_index().rename(columns={"label": "adapter"})
 
 
-def _per_pair_table(metrics: pd.DataFrame, *, protocol: str, view: str, metric: str, column_of,
-                    intervals: Intervals | None, percent: bool = True) -> pd.DataFrame:
-    """``metric`` (as a percentage) per adapter (rows) and pair (columns named ``column_of(pair)``),
-    with ``lo``/``hi`` columns from ``intervals``."""
+def per_pair_table(metrics: pd.DataFrame, *, protocol: str, view: str, metric: str, column_of=str,
+                   sort_key=str, intervals: Intervals | None, percent: bool = True) -> pd.DataFrame:
+    """``metric`` (as a percentage) per adapter (rows) and pair (columns named ``column_of(pair)``,
+    in ``sort_key`` order), with ``lo``/``hi`` columns from ``intervals``."""
     rows = metrics[(metrics["protocol"] == protocol) & (metrics["view"] == view)]
     scale = 100 if percent else 1
     entries = []
     for adapter in dict.fromkeys(rows["adapter"]):
         mine = rows[rows["adapter"] == adapter]
         entry = {"adapter": mine["label"].iloc[0]}
-        for pair in sorted(mine["pair"], key=column_of.sort_key):
+        for pair in sorted(mine["pair"], key=sort_key):
             column = column_of(pair)
             entry[column] = scale * mine[mine["pair"] == pair][metric].mean()
             if intervals is not None:
@@ -348,33 +354,8 @@ def _per_pair_table(metrics: pd.DataFrame, *, protocol: str, view: str, metric: 
     return pd.DataFrame(entries)
 
 
-class _Offset:
-    """Column name of an alternate-split pair: its offset ``1/6``."""
-
-    def __call__(self, pair: str) -> str:
-        return pair.rsplit("-o", 1)[1].replace("of", "/")
-
-    def sort_key(self, pair: str) -> Fraction:
-        return Fraction(self(pair))
-
-
-class _Pair:
-    def __call__(self, pair: str) -> str:
-        return pair
-
-    def sort_key(self, pair: str) -> str:
-        return pair
-
-
-def alternate_split_table(metrics: pd.DataFrame, *, protocol: str, intervals: Intervals | None = None) -> pd.DataFrame:
-    """Percentage of queries correct by Garforth and Webb's criterion (top-1 within D = 2 of the same
-    k) per offset (rows adapters, columns offsets), full images."""
-    return _per_pair_table(metrics, protocol=protocol, view=FULL, metric="top1_within_2", column_of=_Offset(),
-                           intervals=intervals)
-
-
 def experiment_table(metrics: pd.DataFrame, *, protocol: str, adapters: list[str],
-                     intervals: Intervals | None = None) -> pd.DataFrame:
+                     intervals: Intervals | None = None, crops: Sequence[View] = DEFAULT_CROPS) -> pd.DataFrame:
     """Main metrics (full images) and recall@1 per crop shift, mean over the protocol's pairs, in ``adapters`` order."""
     rows = metrics[metrics["protocol"] == protocol]
     entries = []
@@ -382,15 +363,17 @@ def experiment_table(metrics: pd.DataFrame, *, protocol: str, adapters: list[str
         mine = rows[rows["adapter"] == adapter]
         if mine[mine["view"] == FULL].empty:
             continue
-        summary = _adapter_summary(mine, intervals=intervals, protocol=protocol, adapter=adapter)
+        summary = _adapter_summary(mine, intervals=intervals, protocol=protocol, adapter=adapter, crops=crops)
         entries.append({"adapter": summary.pop("label"), **summary})
     return pd.DataFrame(entries)
 
 
-def lowry_andreasson_table(metrics: pd.DataFrame, *, protocol: str, intervals: Intervals | None = None) -> pd.DataFrame:
-    """Percentage of queries whose top-1 match lies within 2 positions of *the* correct match, crops offset by 40%."""
-    return _per_pair_table(metrics, protocol=protocol, view=OFFSET40, metric="top1_within_2", column_of=_Pair(),
-                           intervals=intervals)
+def lowry_andreasson_table(metrics: pd.DataFrame, *, protocol: str, intervals: Intervals | None = None,
+                           offset_view: str = OFFSET40) -> pd.DataFrame:
+    """Percentage of queries whose top-1 match lies within 2 positions of *the* correct match, crops
+    offset from one another (``offset_view``, by default by 40%)."""
+    return per_pair_table(metrics, protocol=protocol, view=offset_view, metric="top1_within_2",
+                          intervals=intervals)
 
 
 def _pr_figure(curves: pd.DataFrame, *, protocol: str, path: Path, title: str,
@@ -415,14 +398,17 @@ def _pr_figure(curves: pd.DataFrame, *, protocol: str, path: Path, title: str,
     _save(fig, path)
 
 
-def _crop_figure(table: pd.DataFrame, *, path: Path, title: str) -> None:
+def _crop_figure(table: pd.DataFrame, *, path: Path, title: str, crops: Sequence[View] = DEFAULT_CROPS,
+                 height: int = 32) -> None:
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
-    shift_columns = [c for c in table.columns if c.startswith("crop48-s")]
-    shifts = [int(c.removeprefix("crop48-s")) for c in shift_columns]
+    shown = [crop for crop in crops if crop.name in table.columns]
+    shifts = [crop.shift for crop in shown]
     for _, row in table.iterrows():
-        ax.plot(shifts, [row[c] for c in shift_columns], marker="o", label=row["adapter"])
-    ax.set(xlabel="query crop shift (pixels, 48x32 crops)", ylabel="recall@1", ylim=(0, 1.02), title=title)
-    ax.set_xticks(list(CROP_SHIFTS))
+        ax.plot(shifts, [row[crop.name] for crop in shown], marker="o", label=row["adapter"])
+    widths = sorted({crop.db_columns[1] - crop.db_columns[0] for crop in crops})
+    size = "/".join(str(w) for w in widths) + f"x{height}"
+    ax.set(xlabel=f"query crop shift (pixels, {size} crops)", ylabel="recall@1", ylim=(0, 1.02), title=title)
+    ax.set_xticks(sorted({crop.shift for crop in crops}))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
@@ -497,50 +483,21 @@ def _html(title: str, sections: list[Section]) -> str:
     return "\n".join(parts) + "\n"
 
 
-def _describe_ground_truth(bench: Benchmark) -> str:
-    text = _describe_hard_truth(bench)
-    if bench.has_soft_truth:
-        text += (f"; soft ground truth: {_describe_soft_truth(bench)} — a match in the soft set but not the hard one "
-                 "is neither correct nor a false positive: it is left out of precision and match accuracy, and "
-                 "recall is unchanged (docs/metrics.md)")
-    return text
-
-
-def _describe_hard_truth(bench: Benchmark) -> str:
-    spec = bench.ground_truth
-    if spec["kind"] == "position":
-        return (f"a database frame is a true match of a query frame when their GPS positions (interpolated to the "
-                f"frame times, never across gaps longer than {spec['max_gap_s']:g} s) lie within "
-                f"{spec['radius_m']:g} m")
-    if spec["kind"] == "utm":
-        return (f"a database image is a true match of a query image when the UTM positions in their names lie "
-                f"within {spec['radius_m']:g} m")
-    if spec["kind"] == "pairs":
-        return f"the true pairs listed in {spec['file']} (converted from format {spec.get('format', 'csv')})"
-    return f"same frame index within ±{spec['tolerance_frames']} frames (frame-synchronised recordings)"
-
-
-def _describe_soft_truth(bench: Benchmark) -> str:
-    spec = bench.ground_truth
-    if "soft_tolerance_frames" in spec:
-        return f"same frame index within ±{spec['soft_tolerance_frames']} frames"
-    if "soft_radius_m" in spec:
-        return f"positions within {spec['soft_radius_m']:g} m"
-    return f"the soft set of {spec['file']} (GTsoft)"
-
-
-def _protocol_text(bench: Benchmark, protocol: str) -> str:
-    spec = bench.protocols[protocol]
-    if spec["kind"] == "season_pairs":
-        pairs = ", ".join(f"{db} (database) → {q} (query)" for db, q in bench.season_pairs(protocol))
-        return f"Season pairs: {pairs}. Ground truth: {_describe_ground_truth(bench)}."
-    rate = ("its native rate (every source frame, by source frame number)" if spec["fps"] == "native"
-            else f"{spec['fps']:g} fps (frames resampled by FFmpeg)")
-    step = f"{spec['step_frames']} frames" if "step_frames" in spec else f"{spec['step_s']:g} s"
-    return (f"Alternate-frame split of the {spec['traversal']} traversal at {rate}: database = frames at "
-            f"k·step, query = frames at k·step + offset, step = {step}, offsets as fractions of the "
-            "step. Correct, by Garforth and Webb's criterion (N = 1, D = 2): the match lies within 2 database "
-            "positions of the query's own k.")
+def views_note(bench: Benchmark) -> str:
+    """The report's sentence on the viewpoint test's crop-shift series."""
+    crops = bench.crop_series()
+    if not crops:
+        return "Viewpoint test: no crop-shift series."
+    height = bench.frames["height"]
+    windows = sorted({crop.db_columns for crop in crops})
+    shifts = [str(crop.shift) for crop in crops]
+    shifted = ", ".join(shifts[:-1]) + f" and {shifts[-1]}" if len(shifts) > 1 else shifts[0]
+    if len(windows) == 1:
+        (left, right), = windows
+        return (f"Viewpoint test: both sides cropped to {right - left}x{height} (database columns {left}..{right - 1}, "
+                f"0-based), the query's crop shifted right by {shifted} pixels.")
+    return (f"Viewpoint test: {', '.join(crop.name for crop in crops)} (the query's crop shifted right by {shifted} "
+            "pixels from the database's).")
 
 
 def _loop_section(bench: Benchmark, loops: pd.DataFrame) -> Section:
@@ -549,7 +506,7 @@ def _loop_section(bench: Benchmark, loops: pd.DataFrame) -> Section:
     text = ("A sequence is one traversal, or traversals driven one after the other (a+b: the route revisited in "
             f"another condition). Each frame proposes the most similar earlier frame as a loop closure, ignoring the "
             f"last {exclusion} frames; sweeping a threshold on the distance gives precision and recall. ")
-    text += (f"A proposal is correct when the two frames show the same place: {_describe_ground_truth(bench)}."
+    text += (f"A proposal is correct when the two frames show the same place: {bench.describe_ground_truth()}."
              if has_truth else "This benchmark has no place ground truth, so only the self-similarity matrices are shown.")
     columns = [c for c in ("sequence", "label", "n_frames", "frames_with_revisit", "auc_pr",
                            "recall_at_100_precision", "f1_max") if c in loops.columns]
@@ -599,24 +556,24 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
     settings = BootstrapSettings(**bench.statistics)
     intervals = Intervals(queries, settings=settings) if queries is not None else None
     labels = dict(zip(metrics["adapter"], metrics["label"]))
+    series = bench.crop_series()
     board, unranked = leaderboard(metrics, protocol=protocol, adapters=list(bench.adapter_outputs),
-                                  intervals=intervals)
-    crops = crop_shift_table(metrics, protocol=protocol)
+                                  intervals=intervals, crops=series)
+    crops = crop_shift_table(metrics, protocol=protocol, crops=series)
     ranked_pairs = sorted(metrics[metrics["protocol"] == protocol]["pair"].unique())
     comparisons = None
     if intervals is not None and not board.empty:
         comparisons = paired_comparisons(board, intervals, protocol=protocol, pairs=ranked_pairs)
         board = _with_next_rank(board, comparisons)
-    views_note = ("Viewpoint test: both sides cropped to 48x32 (database columns 8..55, 0-based), the query's crop "
-                  "shifted right by 0, 1, 2, 4 and 6 pixels.")
+    view_text = views_note(bench)
     interval_note = _interval_note(settings) if intervals is not None else ""
     sections = [
         Section("About this benchmark", f"{bench.description.strip()}\n\nDataset: {bench.dataset}. "
                 f"Frames: {bench.frames['width']}x{bench.frames['height']} grey at {bench.frames['fps']:g} fps. "
-                f"Ground truth: {_describe_ground_truth(bench)}. {views_note}"),
+                f"Ground truth: {bench.describe_ground_truth()}. {view_text}"),
         Section(
             "Leaderboard",
-            f"Protocol {protocol!r} ({_protocol_text(bench, protocol)}) Metrics are means over the pairs, on the full "
+            f"Protocol {protocol!r} ({bench.protocol(protocol).describe(bench)}) Metrics are means over the pairs, on the full "
             "images; adapters are ranked by AUC-PR (step integration of the precision-recall curve swept over each "
             "adapter's score). R@N is recall@N: a true match among the N best-ranked database images. "
             f"{SEQUENCE_NOTE} R@1 crop sS is recall@1 in the viewpoint test with shift S. An adapter without every "
@@ -662,11 +619,13 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
     if unranked:
         sections.append(Section("Not ranked", "These adapters lack viewpoint-test results and are not ranked.",
                                 notes=[f"{a}: missing {', '.join(v)}" for a, v in sorted(unranked.items())]))
-    _crop_figure(crops, path=out_dir / "crop_shift.png", title=f"{bench.name}: viewpoint test ({protocol})")
+    _crop_figure(crops, path=out_dir / "crop_shift.png", title=f"{bench.name}: viewpoint test ({protocol})",
+                 crops=series, height=bench.frames["height"])
     crops_shown = crops
     if intervals is not None:
-        crops_shown = _per_view_table(metrics, protocol=protocol, pairs=ranked_pairs, intervals=intervals)
-    sections.append(Section("Viewpoint test", f"Recall@1 per view, mean over the pairs of {protocol!r}. {views_note} "
+        crops_shown = _per_view_table(metrics, protocol=protocol, pairs=ranked_pairs, intervals=intervals,
+                                      crops=series)
+    sections.append(Section("Viewpoint test", f"Recall@1 per view, mean over the pairs of {protocol!r}. {view_text} "
                             f"{interval_note}",
                             table=_display(crops_shown), figure="crop_shift.png",
                             caption=f"Recall@1 against the query crop shift, {bench.title}, protocol {protocol}."))
@@ -683,7 +642,8 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
             f"Experiment: {spec['title']}",
             f"{spec.get('description', '').strip()} Protocol {protocol!r}, means over its pairs; "
             f"R@1 crop sS is recall@1 in the viewpoint test with shift S. {interval_note}",
-            table=_display(experiment_table(metrics, protocol=protocol, adapters=adapters, intervals=intervals)),
+            table=_display(experiment_table(metrics, protocol=protocol, adapters=adapters, intervals=intervals,
+                                            crops=series)),
             figure=figure,
             caption=f"Precision against recall on the full images, {spec['title'].lower()}, {bench.title}.",
         )
@@ -691,32 +651,29 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
             section.notes.append(check_claim(spec["claim"], metrics, protocol=protocol, pairs=ranked_pairs,
                                              intervals=intervals, labels=labels))
         sections.append(section)
+    offset = bench.offset_view()
+    offset_text = (f"{bench.views[offset.name].offset:.0%} of the image width (the {offset.name} view)" if offset
+                   else "a fraction of the image width, and this benchmark's viewpoint test has no offset view")
     sections.append(Section(
         "Lowry and Andreasson protocol",
-        "For each query the top-1 database image is correct when it lies within D = 2 positions of *the* correct "
+        f"For each query the top-1 database image is correct when it lies within D = 2 positions of *the* correct "
         "match: the frame-synchronised counterpart, or for ground truth by position the database frame nearest the "
-        "query (Lowry and Andreasson's rule as quoted by Garforth and Webb 2020, §3.3.2). Database and query crops "
-        "are offset from one another by 40% of the image width (the offset40 view). Percentage of the queries that "
+        f"query (Lowry and Andreasson's rule as quoted by Garforth and Webb 2020, §3.3.2). Database and query crops "
+        f"are offset from one another by {offset_text}. Percentage of the queries that "
         f"have a correct match that are correct, per pair of {protocol!r}. {interval_note}\n\n"
         "These figures follow the strict rule. Earlier versions of this report counted a match within D of *any* "
         "true match, which adds D to the ground truth's own tolerance (on Nordland, true matches ±1 position, an "
         "effective D of 3) and gave higher percentages. Ground truth given as explicit pairs names no single correct "
         "match, so the figure is n/a there.",
-        table=_display(lowry_andreasson_table(metrics, protocol=protocol, intervals=intervals), percent=True),
+        table=_display(lowry_andreasson_table(metrics, protocol=protocol, intervals=intervals,
+                                             offset_view=offset.name if offset else OFFSET40), percent=True),
     ))
-    for name, spec in bench.protocols.items():
-        if spec["kind"] == "alternate_split":
-            table = alternate_split_table(metrics, protocol=name, intervals=intervals)
-            sections.append(Section(f"Protocol {name}: percentage correct per offset",
-                                    f"{_protocol_text(bench, name)} {interval_note}",
-                                    table=_display(table, percent=True)))
+    for name in bench.protocols:
+        heading, text, table, own = bench.protocol(name).report_table(bench, metrics, intervals=intervals,
+                                                                      interval_note=interval_note)
+        sections.append(Section(heading, text, table=_display(table, percent=True) if own else _display(table)))
+        if own:
             write_table(table, out_dir / f"{name}.parquet")
-        else:
-            rows = metrics[(metrics["protocol"] == name) & (metrics["view"] == FULL)]
-            columns = [c for c in ("pair", "label", *MAIN_METRICS, "extended_precision") if c in rows.columns]
-            table = rows[columns].rename(columns={"label": "adapter", **METRIC_LABELS})
-            sections.append(Section(f"Protocol {name}: every pair", _protocol_text(bench, name),
-                                    table=_display(table)))
     if loops is not None and not loops.empty:
         sections.append(_loop_section(bench, loops))
     sections.extend(extra_sections or [])

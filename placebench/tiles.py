@@ -40,7 +40,7 @@ from placebench.seqslam.search import SequenceParams
 from placebench.validation import (
     AdapterError, check_distance_matrix, check_features, check_reproducible, guard, read_only,
 )
-from placebench.views import apply_view
+from placebench.views import View, apply_view, view_name
 
 #: A tile whose output path equals this variable's value fails (to test failure handling).
 FAIL_ENV = "PLACEBENCH_FAIL_TILE"
@@ -143,7 +143,7 @@ def _descriptor_adapter(adapter: Matcher) -> DescriptorAdapter:
 
 
 def compute_tile(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, plan: TilePlan, row: int, col: int,
-                 views: Sequence[str], label: str | None = None, case: str | None = None) -> np.ndarray:
+                 views: Sequence[str | View], label: str | None = None, case: str | None = None) -> np.ndarray:
     """One tile: row block ``row`` of ``db`` against column block ``col`` of ``query``, every view,
     from the images (each block described here; :func:`compare_tile` starts from features).
 
@@ -162,8 +162,9 @@ def compute_tile(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, plan: T
     (a, b), (c, d) = plan.rows[row], plan.columns[col]
     db_block, query_block = read_only(db[a:b]), read_only(query[c:d])
     features = {}
-    for name in views:
-        db_view, query_view = apply_view(db_block, query_block, name)
+    for spec in views:
+        name = view_name(spec)
+        db_view, query_view = apply_view(db_block, query_block, spec)
         if view_not_possible(adapter, db_view, query_view):
             features[name] = None
             continue
@@ -172,15 +173,16 @@ def compute_tile(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, plan: T
     return compare_tile(adapter, features, plan=plan, row=row, col=col, label=label, case=case)
 
 
-def describe_case(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, views: Sequence[str],
+def describe_case(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, views: Sequence[str | View],
                   label: str | None = None, case: str | None = None) -> dict[str, tuple[np.ndarray, np.ndarray] | None]:
     """The features of a whole case, once per view: view -> (database features, query features),
     None for a view the adapter cannot match."""
     adapter = _descriptor_adapter(adapter)
     features = {}
     db, query = read_only(db), read_only(query)
-    for name in views:
-        db_view, query_view = apply_view(db, query, name)
+    for spec in views:
+        name = view_name(spec)
+        db_view, query_view = apply_view(db, query, spec)
         if view_not_possible(adapter, db_view, query_view):
             features[name] = None
             continue
@@ -385,7 +387,7 @@ def _enhanced_minimum(grid: TileGrid, *, view: int, R: int) -> float:
 
 
 def match_case(adapter: Matcher, db: np.ndarray | None, query: np.ndarray | None, *, plan: TilePlan,
-               views: Sequence[str], tiles: Mapping[tuple[int, int], str | Path] | None = None,
+               views: Sequence[str | View], tiles: Mapping[tuple[int, int], str | Path] | None = None,
                skip: Sequence[str] = (), label: str | None = None, case: str | None = None) -> dict[str, Matches]:
     """Matches of a tiled adapter for every view, from tile files or from tiles computed here.
 
@@ -411,7 +413,8 @@ def match_case(adapter: Matcher, db: np.ndarray | None, query: np.ndarray | None
         grid = TileGrid(plan, arrays)
     else:
         grid = TileGrid.from_files(plan, tiles, views=len(views))
-    return {name: match_tiles(adapter, grid, view=k) for k, name in enumerate(views) if name not in skip}
+    return {name: match_tiles(adapter, grid, view=k) for k, name in enumerate(map(view_name, views))
+            if name not in skip}
 
 
 def feature_blocks(features: Mapping[str, tuple], *, plan: TilePlan, row: int,
@@ -426,7 +429,7 @@ def feature_blocks(features: Mapping[str, tuple], *, plan: TilePlan, row: int,
 
 
 def case_features(adapter_spec: str, *, plan: TilePlan, features: str | Path, width: int,
-                  views: Sequence[str]) -> dict[str, tuple]:
+                  views: Sequence[str | View]) -> dict[str, tuple]:
     """The features a case's tiles of ``adapter_spec`` read, from the case's features folder."""
     from placebench.features import case_feature_files, describer_name, read_case_features
 
@@ -434,8 +437,8 @@ def case_features(adapter_spec: str, *, plan: TilePlan, features: str | Path, wi
     return read_case_features(files, n_db=plan.n_db, n_query=plan.n_query)
 
 
-def match_case_features(adapter: Matcher, features: Mapping[str, tuple], *, plan: TilePlan, views: Sequence[str],
-                        skip: Sequence[str] = (), label: str | None = None,
+def match_case_features(adapter: Matcher, features: Mapping[str, tuple], *, plan: TilePlan,
+                        views: Sequence[str | View], skip: Sequence[str] = (), label: str | None = None,
                         case: str | None = None) -> dict[str, Matches]:
     """Matches of a tiled adapter for every view not in ``skip``, every tile computed here from the
     case's features (a case of one tile, whose match job needs no tile jobs)."""
@@ -443,11 +446,12 @@ def match_case_features(adapter: Matcher, features: Mapping[str, tuple], *, plan
                                    col=c, label=label, case=case)
               for r, c in plan.tiles}
     grid = TileGrid(plan, arrays)
-    return {name: match_tiles(adapter, grid, view=k) for k, name in enumerate(views) if name not in skip}
+    return {name: match_tiles(adapter, grid, view=k) for k, name in enumerate(map(view_name, views))
+            if name not in skip}
 
 
 def run_tile(adapter_spec: str, *, plan: str | Path, features: str | Path, width: int, row: int, col: int,
-             views: Sequence[str], out: str | Path, case: str | None = None) -> None:
+             views: Sequence[str | View], out: str | Path, case: str | None = None) -> None:
     """Compute one tile of a case for every view from the case's features and write it (the tile job).
 
     ``features`` is the case's features folder (:mod:`placebench.features`), ``width`` the width
@@ -469,8 +473,9 @@ def run_tile(adapter_spec: str, *, plan: str | Path, features: str | Path, width
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m placebench.tiles plan DB QUERY --size N --out PLAN`` writes a case's tile plan;
-    ``python -m placebench.tiles tile ADAPTER PLAN --features DIR --width W --row R --col C --out TILE``
-    one tile (every view) from the case's features."""
+    ``python -m placebench.tiles tile ADAPTER PLAN --features DIR --width W --row R --col C --out TILE
+    [--view NAME:DBWINDOW:QUERYWINDOW ...]`` one tile (every view, in order; default: the default
+    views) from the case's features."""
     import argparse
 
     from placebench.views import VIEWS
@@ -491,17 +496,40 @@ def main(argv: Sequence[str] | None = None) -> int:
     tile.add_argument("--col", type=int, required=True)
     tile.add_argument("--out", required=True)
     tile.add_argument("--case", help="the case's name, for error messages")
+    tile.add_argument("--view", action="append", type=_view_argument, dest="views",
+                      help="a view as NAME:DBWINDOW:QUERYWINDOW (windows 'full' or 'xL-R'), once per view in order")
     args = parser.parse_args(argv)
     try:
         if args.command == "plan":
             write_tile_plan(args.db, args.query, size=args.size, out=args.out)
         else:
             run_tile(args.adapter, plan=args.plan, features=args.features, width=args.width, row=args.row,
-                     col=args.col, views=VIEWS, out=args.out, case=args.case)
+                     col=args.col, views=args.views or VIEWS, out=args.out, case=args.case)
     except (InputError, AdapterError) as exc:
         print(f"placebench tiles {args.command}: error: {exc}", file=sys.stderr)
         return 1
     return 0
+
+
+def view_argument(spec: View) -> str:
+    """``--view`` text of a view: ``NAME:DBWINDOW:QUERYWINDOW`` (:func:`placebench.features.window_name`)."""
+    from placebench.features import window_name
+
+    return f"{spec.name}:{window_name(spec.db_columns)}:{window_name(spec.query_columns)}"
+
+
+def _view_argument(text: str) -> View:
+    import argparse
+
+    from placebench.features import window_columns
+
+    name, _, windows = text.partition(":")
+    db, _, query = windows.partition(":")
+    try:
+        db_columns, query_columns = window_columns(db), window_columns(query)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"--view {text}: {exc}") from None
+    return View(name, db_columns, query_columns, None)
 
 
 if __name__ == "__main__":

@@ -50,84 +50,58 @@ properties:
       width: {type: integer, minimum: 8, default: 64}
       height: {type: integer, minimum: 8, default: 32}
   ground_truth:
+    description: >
+      how true matches are found; `kind` names a registered ground-truth kind (placebench.truth:
+      position: GPS logs; frame_sync: the same frame index; pairs: a ground-truth file; utm: the
+      UTM coordinates in the image names; or one added under the `placebench.truth` entry points),
+      whose own schema checks the other keys
     type: object
-    additionalProperties: false
     required: [kind]
     properties:
-      kind:
-        enum: [position, frame_sync, pairs, utm]
-        description: >
-          position: GPS logs; frame_sync: the same frame index; pairs: a ground-truth file; utm: the
-          UTM coordinates in the image names (@UTM_east@UTM_north@zone@letter@...@.jpg)
-      file: {type: string, description: "pairs: ground-truth file, relative to the dataset folder"}
-      format:
-        enum: [csv, corridor-npy, vpr-bench, vpr-tutorial]
-        description: >
-          pairs: `csv` (query_index,db_index rows), the Corridor dataset's pickled array, VPR-Bench's
-          ground_truth_new.npy or the VPR tutorial's GT.npz (GThard the hard set, GTsoft the soft one)
-      out_of_range:
-        enum: [refuse, clip]
-        description: >
-          vpr-bench: a reference index outside the database is refused (default) or dropped with a
-          counted warning
-      radius_m: {type: number, exclusiveMinimum: 0, description: "position, utm (default 25): the hard radius"}
-      soft_radius_m:
-        type: number
-        exclusiveMinimum: 0
-        description: >
-          position, utm: the soft radius (at least radius_m); a match within it but not within
-          radius_m is neither correct nor a false positive (docs/metrics.md, "Soft ground truth")
-      max_gap_s: {type: number, exclusiveMinimum: 0, default: 3}
-      tolerance_frames: {type: integer, minimum: 0}
-      soft_tolerance_frames:
-        type: integer
-        minimum: 0
-        description: frame_sync, the soft tolerance (at least tolerance_frames), as soft_radius_m
+      kind: {type: string}
   protocols:
+    description: >
+      `kind` names a registered protocol (placebench.protocols: season_pairs, alternate_split, or
+      one added under the `placebench.protocols` entry points), whose own schema checks the other
+      keys; every protocol takes `view_sets` (default: every view set) and `ranked`
     type: object
     minProperties: 1
     propertyNames: {pattern: "^[a-z0-9][a-z0-9-]*$"}
     additionalProperties:
       type: object
       required: [kind]
+      properties:
+        kind: {type: string}
+  views:
+    description: >
+      named views beside the defaults (full, crop48-s0/1/2/4/6, offset40): each side's column
+      window in pixels ([left, right), 0-based) or as fractions of the width ({fraction: [a, b]});
+      a side without one is uncropped; {offset: f} crops both sides offset by f of the width
+    type: object
+    propertyNames: {pattern: "^[a-z0-9][a-z0-9.-]*$", not: {const: full}}
+    additionalProperties:
+      type: object
+      additionalProperties: false
       oneOf:
-        - properties:
-            kind: {const: season_pairs}
-            pairs:
-              oneOf:
-                - const: all
-                  description: every pairing of the traversals present, the earlier one as database
-                - type: array
-                  minItems: 1
-                  items: {type: array, minItems: 2, maxItems: 2, items: {type: string}}
-            ranked: {type: boolean}
-          required: [kind, pairs]
-          additionalProperties: false
-        - properties:
-            kind: {const: alternate_split}
-            traversal: {type: string}
-            fps:
-              description: >
-                `native`: every source frame, split by source frame number (Garforth and Webb's
-                split); a number: frames resampled to that rate by FFmpeg, split by position
-              oneOf:
-                - {type: number, exclusiveMinimum: 0}
-                - {const: native}
-            step_s:
-              type: number
-              exclusiveMinimum: 0
-              description: the step in seconds; it must be a whole number of frames at the rate
-            step_frames: {type: integer, minimum: 2, description: the step in frames}
-            offsets:
-              type: array
-              minItems: 1
-              items: {type: string, pattern: "^[0-9]+/[0-9]+$"}
-            tolerance_frames: {type: integer, minimum: 0}
-          required: [kind, traversal, fps, offsets]
-          oneOf:
-            - required: [step_s]
-            - required: [step_frames]
-          additionalProperties: false
+        - required: [offset]
+          properties:
+            offset: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
+        - anyOf:
+            - required: [db]
+            - required: [query]
+          properties:
+            db: {$ref: "#/$defs/window"}
+            query: {$ref: "#/$defs/window"}
+  view_sets:
+    description: >
+      named lists of views; `viewpoint` (default: crop48-s0, -s1, -s2, -s4, -s6 and offset40) is
+      the viewpoint test, which the ranked protocol must run
+    type: object
+    propertyNames: {pattern: "^[a-z0-9][a-z0-9-]*$"}
+    additionalProperties:
+      type: array
+      minItems: 1
+      items: {type: string}
   adapters:
     type: array
     minItems: 1
@@ -195,3 +169,21 @@ properties:
         items: {type: array, minItems: 1, items: {type: string}}
       adapters: {type: array, minItems: 1, items: {type: string}}
       exclusion_frames: {type: integer, minimum: 0, default: 30, description: "frames closer than this in the sequence are never loop closures"}
+$defs:
+  window:
+    oneOf:
+      - type: array
+        description: "[left, right): columns left .. right - 1, 0-based"
+        minItems: 2
+        maxItems: 2
+        items: {type: integer, minimum: 0}
+      - type: object
+        additionalProperties: false
+        required: [fraction]
+        properties:
+          fraction:
+            description: "[a, b]: columns round(a W) .. round(b W) - 1 of frames W columns wide"
+            type: array
+            minItems: 2
+            maxItems: 2
+            items: {type: number, minimum: 0, maximum: 1}

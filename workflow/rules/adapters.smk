@@ -7,23 +7,40 @@
 include: "tiles.smk"
 
 
-rule adapter:
-    input:
-        unpack(adapter_inputs),
-    output:
-        expand("results/matches/{{benchmark}}/{{protocol}}/{{pair}}/{{adapter}}/{view}.parquet", view=VIEWS),
-    params:
-        spec=adapter_spec,
-        case=case_name,
-        features=adapter_features_dir,
-    threads: 2
-    resources:
-        mem_mb=4000,
-        runtime=60,
-    log:
-        "logs/matches/{benchmark}/{protocol}/{pair}/{adapter}.log",
-    benchmark:
-        "logs/benchmarks/matches/{benchmark}/{protocol}/{pair}/{adapter}.tsv"
-    run:
-        run_adapter(params.spec, db=input.db, query=input.query, views=dict(zip(VIEWS, output)),
-                    plan=input.get("plan"), tiles=input.get("tiles"), features=params.features, case=params.case)
+def adapter_windows(wildcards):
+    """view name -> View of the case's protocol, in the order of the rule's outputs."""
+    bench = BENCHMARKS[wildcards.benchmark]
+    return {view.name: view for view in bench.views_of(wildcards.protocol)}
+
+
+# The outputs are one file per view of the protocol, so each benchmark's protocol has its own rule.
+for _bench, _protocol in [(b, p) for b in BENCHMARKS.values() for p in b.protocols]:
+
+    rule:
+        name:
+            f"adapter_{re.sub(r'[^A-Za-z0-9]', '_', _bench.name)}_{re.sub(r'[^A-Za-z0-9]', '_', _protocol)}"
+        input:
+            unpack(adapter_inputs),
+        output:
+            expand("results/matches/{{benchmark}}/{{protocol}}/{{pair}}/{{adapter}}/{view}.parquet",
+                   view=_bench.view_names(_protocol)),
+        wildcard_constraints:
+            benchmark=re.escape(_bench.name),
+            protocol=re.escape(_protocol),
+        params:
+            spec=adapter_spec,
+            case=case_name,
+            features=adapter_features_dir,
+            windows=adapter_windows,
+        threads: 2
+        resources:
+            mem_mb=4000,
+            runtime=60,
+        log:
+            "logs/matches/{benchmark}/{protocol}/{pair}/{adapter}.log",
+        benchmark:
+            "logs/benchmarks/matches/{benchmark}/{protocol}/{pair}/{adapter}.tsv"
+        run:
+            run_adapter(params.spec, db=input.db, query=input.query, views=dict(zip(params.windows, output)),
+                        windows=params.windows, plan=input.get("plan"), tiles=input.get("tiles"),
+                        features=params.features, case=params.case)

@@ -11,7 +11,6 @@ from placebench.benchmark import load_benchmark, present_traversals, rate_token
 from placebench.pairmatrix import pair_matrices
 from placebench.registry import display_label, output_name
 from placebench.pipeline import build_case, evaluate, extract_traversal, loop_closure, run_adapter
-from placebench.views import VIEWS
 from placebench.workflow import (
     adapter_label, collect_tables, dataset_available, draw_route_map, export_run, generate_embedded, make_report,
     traversal_positions,
@@ -64,7 +63,7 @@ wildcard_constraints:
     ),
     traversal=_alternatives(t for b in BENCHMARKS.values() for t in b.traversals),
     rate=r"[0-9.]+fps|native",
-    view=_alternatives(VIEWS),
+    view=_alternatives(v for b in BENCHMARKS.values() for v in b.view_names()),
     sequence=_alternatives(s for b in BENCHMARKS.values() for s in b.loop_sequences()),
 
 
@@ -118,10 +117,17 @@ def cost_runs(wildcards):
                     describe["jobs"].append(
                         f"logs/benchmarks/features/{bench.name}/{protocol}/{case.pair}/{side}/{describer}.tsv")
                     describe["frames"].append(
-                        (f"{case_dir(job)}/{side}.parquet", len(side_windows(side, views=VIEWS, width=width))))
+                        (f"{case_dir(job)}/{side}.parquet",
+                         len(side_windows(side, views=bench.views_of(protocol), width=width))))
                 describe["features"] = f"{features_dir(job)}/query/{describer}"
         runs[name] = {"jobs": jobs, "queries": queries, "describe": describe}
     return runs
+
+
+def ranked_view_count(wildcards):
+    """How many views every match job of the ranked protocol computes."""
+    bench = BENCHMARKS[wildcards.benchmark]
+    return len(bench.view_names(bench.ranked_protocol()))
 
 
 def cost_inputs(wildcards):
@@ -160,22 +166,13 @@ def gps_max_gap(wildcards):
 
 
 def case_inputs(wildcards):
+    """The files the case's protocol builds it from (placebench.protocols), by input name."""
     bench = BENCHMARKS[wildcards.benchmark]
     case = bench.case(wildcards.protocol, wildcards.pair)
-    base = f"results/{{kind}}/{bench.name}/{{traversal}}/{case.rate}.parquet"
-    inputs = {
-        "db_frames": base.format(kind="frames", traversal=case.db_traversal),
-        "query_frames": base.format(kind="frames", traversal=case.query_traversal),
-    }
-    if case.kind == "season_pairs" and bench.ground_truth["kind"] == "position":
-        inputs["db_positions"] = base.format(kind="positions", traversal=case.db_traversal)
-        inputs["query_positions"] = base.format(kind="positions", traversal=case.query_traversal)
-    if case.kind == "season_pairs" and bench.ground_truth["kind"] == "pairs":
-        inputs["gt_file"] = str(data_dir(bench) / bench.ground_truth["file"])
-    if case.kind == "season_pairs" and bench.ground_truth["kind"] == "utm":
-        for side, traversal in (("db_images", case.db_traversal), ("query_images", case.query_traversal)):
-            inputs[side] = str(data_dir(bench) / bench.traversals[traversal]["images"])
-    return inputs
+    return bench.protocol(case.protocol).inputs(
+        bench, case, data_dir=data_dir(bench),
+        frames=lambda traversal: f"results/frames/{bench.name}/{traversal}/{case.rate}.parquet",
+        positions=lambda traversal: f"results/positions/{bench.name}/{traversal}/{case.rate}.parquet")
 
 
 def evaluate_inputs(wildcards):
@@ -215,14 +212,14 @@ def query_parts(wildcards):
 
 
 def case_runs(wildcards):
-    """One entry per matches file of a case: every adapter of the benchmark on every view."""
+    """One entry per matches file of a case: every adapter of the benchmark on every view of its protocol."""
     bench = BENCHMARKS[wildcards.benchmark]
     base = f"results/matches/{bench.name}/{wildcards.protocol}/{wildcards.pair}"
     return [
         {"adapter": output_name(spec), "label": adapter_label(spec), "view": view,
          "path": f"{base}/{output_name(spec)}/{view}.parquet"}
         for spec in bench.adapters
-        for view in VIEWS
+        for view in bench.view_names(wildcards.protocol)
     ]
 
 
@@ -290,7 +287,7 @@ def loop_inputs(wildcards):
     rate = rate_token(bench.frames["fps"])
     traversals = bench.loop_sequences()[wildcards.sequence]
     inputs = {"frames": [f"results/frames/{bench.name}/{t}/{rate}.parquet" for t in traversals]}
-    if bench.ground_truth["kind"] == "position":
+    if bench.truth.positions:
         inputs["positions"] = [f"results/positions/{bench.name}/{t}/{rate}.parquet" for t in traversals]
     return inputs
 

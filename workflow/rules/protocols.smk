@@ -1,4 +1,4 @@
-# Evaluation cases: season pairs and alternate-frame splits, each with its ground truth.
+# Evaluation cases: what each protocol builds (placebench.protocols), each with its ground truth.
 
 
 rule case:
@@ -19,8 +19,6 @@ rule case:
         build_case(
             BENCHMARKS[wildcards.benchmark],
             BENCHMARKS[wildcards.benchmark].case(wildcards.protocol, wildcards.pair),
-            db_frames=input.db_frames, query_frames=input.query_frames,
-            db_positions=input.get("db_positions"), query_positions=input.get("query_positions"),
-            gt_file=input.get("gt_file"), db_images=input.get("db_images"), query_images=input.get("query_images"),
+            **{name: input[name] for name in input.keys()},
             out_db=output.db, out_query=output.query, out_gt=output.gt, out_soft=output.soft,
         )

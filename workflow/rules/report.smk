@@ -86,7 +86,8 @@ rule costs:
     log:
         "logs/costs/{benchmark}.log",
     run:
-        measure_costs(BENCHMARKS[wildcards.benchmark], runs=cost_runs(wildcards), views=len(VIEWS), out=output[0])
+        measure_costs(BENCHMARKS[wildcards.benchmark], runs=cost_runs(wildcards), views=ranked_view_count(wildcards),
+                      out=output[0])
 
 
 # The results bundle of each benchmark and the site built from all of them (docs/site.md).

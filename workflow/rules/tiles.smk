@@ -9,7 +9,7 @@ from functools import cache
 
 from placebench.features import describer_name, describer_spec, feature_file, side_windows
 from placebench.registry import make_adapter, output_name
-from placebench.tiles import is_tiled, read_tile_plan, tile_files
+from placebench.tiles import is_tiled, read_tile_plan, tile_files, view_argument
 
 # Tile jobs are shell commands of this Python: they start faster than run: jobs.
 TILES_CLI = f"{shlex.quote(sys.executable)} -m placebench.tiles"
@@ -60,11 +60,18 @@ def describe_outputs(wildcards):
     bench = BENCHMARKS[wildcards.benchmark]
     return {window: feature_file(features_dir(wildcards), side=wildcards.side, describer=wildcards.describer,
                                  window=window)
-            for window in side_windows(wildcards.side, views=VIEWS, width=bench.frames["width"])}
+            for window in side_windows(wildcards.side, views=bench.views_of(wildcards.protocol),
+                                       width=bench.frames["width"])}
 
 
 def describe_arguments(wildcards):
     return " ".join(f"--window {window} --out {shlex.quote(out)}" for window, out in describe_outputs(wildcards).items())
+
+
+def tile_view_arguments(wildcards):
+    """The tile job's views, in the order of the matches' views: ``--view NAME:DBWINDOW:QUERYWINDOW`` each."""
+    bench = BENCHMARKS[wildcards.benchmark]
+    return " ".join(f"--view {shlex.quote(view_argument(view))}" for view in bench.views_of(wildcards.protocol))
 
 
 def describer_of(wildcards):
@@ -144,6 +151,7 @@ rule tile:
         spec=adapter_spec,
         features=features_dir,
         width=frame_width,
+        views=tile_view_arguments,
     threads: 2
     resources:
         mem_mb=2000,
@@ -154,5 +162,5 @@ rule tile:
         "logs/benchmarks/tiles/{benchmark}/{protocol}/{pair}/{adapter}/r{row}-c{col}.tsv"
     shell:
         "{TILES_CLI} tile {params.spec:q} {input.plan:q} --features {params.features:q} --width {params.width}"
-        " --row {wildcards.row} --col {wildcards.col} --out {output:q}"
+        " --row {wildcards.row} --col {wildcards.col} {params.views} --out {output:q}"
         " --case {wildcards.benchmark}/{wildcards.protocol}/{wildcards.pair} > {log:q} 2>&1"
