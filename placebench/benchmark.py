@@ -315,7 +315,7 @@ def _check_views(bench: Benchmark) -> None:
     for name in bench.view_names():
         reason = misfit(bench.view(name), width=width)
         if reason:
-            raise InputError(path, f"view {name!r}: {reason}, and every view of a protocol's view sets is run")
+            raise InputError(path, f"{reason}, and every view of a protocol's view sets is run")
 
 
 def _check_soft_tolerance(path: Path, gt: dict) -> None:

@@ -226,6 +226,7 @@ def export_bundle(bench, *, metrics: str | Path, curves: str | Path, queries: st
             "frames": bench.frames, "ground_truth": bench.ground_truth, "protocols": bench.protocols,
             "experiments": bench.experiments, "statistics": provenance.get("statistics", bench.statistics),
             "ranked_protocol": protocol,
+            **_views_meta(bench, protocol),
         },
         "adapters": {output_name(spec): {"spec": spec, "label": display_label(spec), "family": family(output_name(spec)),
                                          "parameters": provenance["adapters"].get(output_name(spec), {})}
@@ -282,12 +283,26 @@ def read_bundle(path: str | Path) -> Bundle:
     return Bundle(path, meta, **tables)
 
 
+def _views_meta(bench, protocol: str) -> dict:
+    """The ranked protocol's views and crop-shift series, where the definition changes them from the
+    default ones (a bundle of the default views is as it always was)."""
+    from placebench.views import VIEWS
+
+    if bench.view_names(protocol) == VIEWS and [v.name for v in bench.crop_series()] == list(VIEWS[1:6]):
+        return {}
+    return {"views": {"run": list(bench.view_names(protocol)),
+                      "crop_series": [{"name": v.name, "db_columns": list(v.db_columns),
+                                       "query_columns": list(v.query_columns), "shift": v.shift}
+                                      for v in bench.crop_series()]}}
+
+
 #: Parts of a bundle that must be equal for two bundles of one benchmark to merge.
 _MUST_AGREE = {
     "dataset checksums": lambda m: m["dataset"]["inputs"],
     "ground truth": lambda m: m["ground_truth"],
     "protocol definitions": lambda m: {key: m["benchmark"][key] for key in
-                                       ("frames", "ground_truth", "protocols", "ranked_protocol", "statistics")},
+                                       ("frames", "ground_truth", "protocols", "ranked_protocol", "statistics")}
+                                      | {"views": m["benchmark"].get("views")},
 }
 
 

@@ -128,7 +128,7 @@ def _regenerate(bench: dict, adapter: str, pairs: list[str], *, commit: str, def
 
     protocol = bench["ranked_protocol"]
     pair_part = pairs[0] if len(pairs) == 1 else "{" + ",".join(pairs) + "}"
-    view_part = "{" + ",".join(VIEWS) + "}"
+    view_part = "{" + ",".join(bench.get("views", {}).get("run", VIEWS)) + "}"
     return (f"git checkout {commit.removesuffix('-dirty')} && snakemake -j2 --config "
             f"'benchmarks=[\"{definition}\"]' -- results/matches/{bench['name']}/{protocol}/{pair_part}/{adapter}/"
             f"{view_part}.parquet results/tables/{bench['name']}/metrics.parquet")
@@ -417,6 +417,17 @@ def _lazy_intervals(queries: pd.DataFrame, *, settings):
     return _LazyIntervals(queries, settings=settings)
 
 
+def _crop_series(bench: dict) -> tuple:
+    """The viewpoint test's crop-shift series of a bundle's benchmark (the default one unless it says)."""
+    from placebench import report
+    from placebench.views import View
+
+    if "views" not in bench:
+        return report.DEFAULT_CROPS
+    return tuple(View(v["name"], tuple(v["db_columns"]), tuple(v["query_columns"]), v["shift"])
+                 for v in bench["views"]["crop_series"])
+
+
 def benchmark_page(name: str, merged: dict, out: Path) -> tuple[pd.DataFrame, dict]:
     """Write ``out/index.html`` for one benchmark and its files; return its leaderboard and labels."""
     from placebench import report
@@ -428,7 +439,9 @@ def benchmark_page(name: str, merged: dict, out: Path) -> tuple[pd.DataFrame, di
     adapters = list(merged["adapters"])
     settings = BootstrapSettings(**bench["statistics"])
     intervals = _lazy_intervals(queries, settings=settings)
-    board, unranked = report.leaderboard(metrics, protocol=protocol, adapters=adapters, intervals=intervals)
+    crop_series = _crop_series(bench)
+    board, unranked = report.leaderboard(metrics, protocol=protocol, adapters=adapters, intervals=intervals,
+                                         crops=crop_series)
     pairs = sorted(metrics[metrics["protocol"] == protocol]["pair"].unique())
     if not board.empty:
         board = report._with_next_rank(board, report.paired_comparisons(board, intervals, protocol=protocol,
@@ -474,11 +487,12 @@ def benchmark_page(name: str, merged: dict, out: Path) -> tuple[pd.DataFrame, di
         body += ["<h3>Regenerating each row</h3><p class='note'>The commit and the command that recompute the row's "
                  "matches and tables, and the machine its results (and costs) come from.</p>",
                  _table(regenerate, table_id="regenerate")]
-    crops = report.crop_shift_table(metrics, protocol=protocol)
-    report._crop_figure(crops, path=out / "crop_shift.png", title=f"viewpoint test ({protocol})")
+    crops = report.crop_shift_table(metrics, protocol=protocol, crops=crop_series)
+    report._crop_figure(crops, path=out / "crop_shift.png", title=f"viewpoint test ({protocol})", crops=crop_series,
+                        height=bench["frames"]["height"])
     body += ["<h2>Viewpoint test</h2>", "<img src='crop_shift.png' alt='recall@1 against the query crop shift'>",
-             _table(report._per_view_table(metrics, protocol=protocol, pairs=pairs, intervals=intervals),
-                    sortable=True)]
+             _table(report._per_view_table(metrics, protocol=protocol, pairs=pairs, intervals=intervals,
+                                           crops=crop_series), sortable=True)]
     report._pr_figure(curves, protocol=protocol, path=out / "pr.png", title=f"precision-recall ({protocol})")
     body += ["<h2>Precision-recall</h2>", "<img src='pr.png' alt='precision against recall for every pair'>"]
     body += _pareto_section(merged, board, out, name, machines)
@@ -494,7 +508,8 @@ def benchmark_page(name: str, merged: dict, out: Path) -> tuple[pd.DataFrame, di
         if not names:
             continue
         body += [f"<h2>Experiment: {e(spec['title'])}</h2>", f"<p>{e(spec.get('description', '').strip())}</p>",
-                 _table(report.experiment_table(metrics, protocol=protocol, adapters=names, intervals=intervals))]
+                 _table(report.experiment_table(metrics, protocol=protocol, adapters=names, intervals=intervals,
+                                                crops=crop_series))]
         if "claim" in spec:
             body.append(f"<p>{e(report.check_claim(spec['claim'], metrics, protocol=protocol, pairs=pairs, intervals=intervals, labels=labels))}</p>")
     body += _figures_section(merged, out)

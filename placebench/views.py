@@ -147,7 +147,7 @@ def misfit(view: View, *, width: int) -> str | None:
         if columns is None:
             continue
         if columns[1] - columns[0] < 1:
-            return f"its {side} crop takes columns {columns[0]}..{columns[1] - 1}: no column at all"
+            return f"view {view.name!r}: its {side} crop takes columns {columns[0]}..{columns[1] - 1}: no column at all"
         if columns[0] < 0 or columns[1] > width:
             return (f"frames.width {width} is too narrow for view {view.name!r}: its {side} crop takes columns "
                     f"{columns[0]}..{columns[1] - 1}")

@@ -147,3 +147,72 @@ def test_sample_frames_are_at_the_rate_the_traversals_cases_use():
     clip = load_benchmark(definitions / "gopro-clip.yaml")
     assert clip.frames["fps"] == 1
     assert [clip.sample_rate(t) for t in clip.traversals] == ["native"]
+
+
+# -- views and view sets in the definition ----------------------------------------------------------
+
+#: 128x64 frames with their own crop series: 96-column crops from column 16, the query shifted 0, 4, 8.
+WIDE_VIEWS = {
+    "frames": {"fps": 1, "width": 128, "height": 64},
+    "views": {f"crop96-s{s}": {"db": [16, 112], "query": [16 + s, 112 + s]} for s in (0, 4, 8)},
+    "view_sets": {"viewpoint": ["crop96-s0", "crop96-s4", "crop96-s8", "offset40"]},
+}
+HALVES = {"left-half": {"db": {"fraction": [0, 0.5]}, "query": {"fraction": [0, 0.5]}},
+          "right-half": {"db": {"fraction": [0.5, 1]}, "query": {"fraction": [0.5, 1]}}}
+
+
+def test_a_definition_without_views_gets_todays_views_for_every_protocol(tmp_path):
+    bench = load_benchmark(write(tmp_path, BASE))
+    today = ("full", "crop48-s0", "crop48-s1", "crop48-s2", "crop48-s4", "crop48-s6", "offset40")
+    assert bench.view_names("seasons") == bench.view_names("alt") == bench.view_names() == today
+    assert [v.name for v in bench.crop_series()] == list(today[1:6])
+    assert bench.offset_view().query_columns == (26, 64)
+
+
+def test_a_definition_declares_its_own_views_and_sets_and_each_protocol_its_sets(tmp_path):
+    views = {**WIDE_VIEWS, "views": {**WIDE_VIEWS["views"], **HALVES},
+             "view_sets": {**WIDE_VIEWS["view_sets"], "halves": ["left-half", "right-half"]}}
+    protocols = {"seasons": {**BASE["protocols"]["seasons"], "ranked": True},
+                 "alt": {**BASE["protocols"]["alt"], "view_sets": ["halves"]}}
+    bench = load_benchmark(write(tmp_path, {**BASE, **views, "protocols": protocols}))
+    assert bench.view_names("seasons") == ("full", "crop96-s0", "crop96-s4", "crop96-s8", "offset40",
+                                           "left-half", "right-half")
+    assert bench.view_names("alt") == ("full", "left-half", "right-half")
+    assert [(v.name, v.shift) for v in bench.crop_series()] == [("crop96-s0", 0), ("crop96-s4", 4), ("crop96-s8", 8)]
+    # 40 % of 128 = 51.2 -> 51: the database keeps columns 0..76, the query 51..127
+    assert (bench.offset_view().db_columns, bench.offset_view().query_columns) == ((0, 77), (51, 128))
+    assert bench.view("right-half").db_columns == (64, 128)
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        # the 128-pixel crop series on 118-pixel frames: crop96-s8's query takes columns 24..119
+        ({**WIDE_VIEWS, "frames": {"width": 118, "height": 64}},
+         r"frames.width 118 is too narrow for view 'crop96-s8': its query crop takes columns 24..119"),
+        ({"views": {"wide": {"db": [0, 80]}}, "view_sets": {"extra": ["wide"]}},
+         r"frames.width 64 is too narrow for view 'wide': its database crop takes columns 0..79"),
+        ({"views": {"empty": {"query": [10, 10]}}, "view_sets": {"extra": ["empty"]}},
+         r"view 'empty': its query crop takes columns 10..9: no column at all"),
+        ({"view_sets": {"extra": ["nosuchview"]}}, r"view set 'extra' names unknown view\(s\) nosuchview"),
+        ({"protocols": {"s": {"kind": "season_pairs", "pairs": [["summer", "winter"]], "view_sets": ["extra"]}}},
+         r"protocol 's' names unknown view set\(s\) extra"),
+        ({"views": HALVES, "view_sets": {"halves": ["left-half", "right-half"]},
+          "protocols": {"s": {"kind": "season_pairs", "ranked": True, "pairs": [["summer", "winter"]],
+                              "view_sets": ["halves"]}}},
+         r"protocol 's' ranks the leaderboard, so its view_sets must include 'viewpoint'"),
+        ({"views": {"full": {"db": [0, 10]}}}, r"invalid benchmark definition at views"),
+        ({"views": {"bad": {"db": [0, 10], "offset": 0.2}}}, r"invalid benchmark definition at views/bad"),
+        ({"protocols": {"s": {"kind": "nosuch"}}},
+         r"invalid benchmark definition at protocols/s/kind: unknown protocol kind 'nosuch'; known: "),
+        ({"protocols": {"s": {"kind": "season_pairs", "pairs": "all", "stride": 2}}},
+         r"invalid benchmark definition at protocols/s: Additional properties are not allowed \('stride'"),
+        ({"ground_truth": {"kind": "position", "radius_m": -1}},
+         r"invalid benchmark definition at ground_truth/radius_m"),
+    ],
+)
+def test_views_and_kinds_that_do_not_fit_fail_at_load_naming_the_file(tmp_path, change, message):
+    path = write(tmp_path, {**BASE, **change})
+    with pytest.raises(InputError, match=message) as info:
+        load_benchmark(path)
+    assert info.value.path == str(path)

@@ -156,5 +156,6 @@ def test_workflow_on_slurm_gives_the_local_tables_and_really_runs_on_slurm(slurm
         assert f"_job_complete: JobId={job_id} done" in log
         rules.append(record["Comment"].split("_wildcards_")[0].removeprefix("rule_"))
     assert rules.count("tile") == 2 * 4
-    assert {"tile_plan", "adapter", "evaluate", "frames", "report"} <= set(rules)
+    assert {"tile_plan", "evaluate", "frames", "report"} <= set(rules)
+    assert "adapter_mini_seasons" in rules  # one adapter rule per benchmark and protocol
     assert len(executed_outputs(local_run.stderr, "tile")) == 2 * 4  # the local run used the same tiles

@@ -205,8 +205,10 @@ def test_injected_failure_leaves_no_tile(tmp_path, monkeypatch):
 def test_every_rule_declares_threads_memory_and_runtime():
     rules = {}
     for path in sorted((REPO / "workflow" / "rules").glob("*.smk")):
-        for block in re.split(r"^(?=(?:rule|checkpoint) \w+:)", path.read_text(), flags=re.MULTILINE)[1:]:
-            rules[re.match(r"(?:rule|checkpoint) (\w+):", block).group(1)] = block.split("\n\n\n")[0]
+        # a rule defined in a loop (one per benchmark and protocol) is `rule:` with `name: f"<name>_..."`
+        for block in re.split(r"^(?=[ ]*(?:rule|checkpoint) ?\w*:\n)", path.read_text(), flags=re.MULTILINE)[1:]:
+            named = re.match(r"\s*(?:rule|checkpoint) (\w+):", block) or re.search(r'name:\s+f"([a-z_]+?)_\{', block)
+            rules[named.group(1)] = block.split("\n\n\n")[0]
     assert {"adapter", "tile", "tile_plan", "frames", "case", "evaluate", "report"} <= set(rules)
     lacking = {name: [key for key in ("threads:", "mem_mb=", "runtime=") if key not in block]
                for name, block in rules.items()}

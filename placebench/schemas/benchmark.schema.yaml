@@ -82,16 +82,15 @@ properties:
     additionalProperties:
       type: object
       additionalProperties: false
+      properties:
+        offset: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
+        db: {$ref: "#/$defs/window"}
+        query: {$ref: "#/$defs/window"}
       oneOf:
         - required: [offset]
-          properties:
-            offset: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
-        - anyOf:
-            - required: [db]
-            - required: [query]
-          properties:
-            db: {$ref: "#/$defs/window"}
-            query: {$ref: "#/$defs/window"}
+          not: {anyOf: [{required: [db]}, {required: [query]}]}
+        - anyOf: [{required: [db]}, {required: [query]}]
+          not: {required: [offset]}
   view_sets:
     description: >
       named lists of views; `viewpoint` (default: crop48-s0, -s1, -s2, -s4, -s6 and offset40) is
