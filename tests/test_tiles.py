@@ -252,7 +252,7 @@ def test_a_failing_tile_fails_the_run_and_the_rerun_computes_only_what_is_missin
     # sad's tiles were matched and removed (temporary files); seqslam's wait for the missing one
     kept = {path: (root / path).stat().st_mtime_ns for path in ran if "/seqslam/" in path and path != failing}
     assert len(kept) == 8 and not (root / failing).exists()
-    matched = " ".join(executed_outputs(failed.stderr, "adapter"))
+    matched = " ".join(executed_outputs(failed.stderr, "adapter_mini_seasons"))  # the season pairs' match rule
     assert "seasons/summer-winter/sad/full.parquet" in matched
     assert "seasons/summer-winter/seqslam/" not in matched
 
