@@ -34,7 +34,7 @@ import numpy as np
 
 from placebench.atomic import atomic_path, write_json
 from placebench.errors import InputError
-from placebench.views import view
+from placebench.views import View, view, view_name
 
 SIDES = ("db", "query")
 FULL_WINDOW = "full"
@@ -64,8 +64,9 @@ def input_columns(columns: tuple[int, int] | None, *, width: int, input_width: i
     return int(round(columns[0] * input_width / width)), int(round(columns[1] * input_width / width))
 
 
-def view_windows(name: str, *, width: int) -> tuple[str, str]:
-    """(database window, query window) of view ``name`` for images ``width`` columns wide."""
+def view_windows(name: str | View, *, width: int) -> tuple[str, str]:
+    """(database window, query window) of view ``name`` (a :class:`~placebench.views.View`, or a
+    default view's name) for images ``width`` columns wide."""
     spec = view(name, width=width)
     return window_name(spec.db_columns), window_name(spec.query_columns)
 
@@ -98,25 +99,17 @@ def index_file(features: str | Path) -> Path:
     return Path(features).with_suffix(".frames.npy")
 
 
-def case_feature_files(db_features: str | Path, query_features: str | Path, *, views: Sequence[str],
+def case_feature_files(db_features: str | Path, query_features: str | Path, *, views: Sequence[str | View],
                        width: int) -> dict[str, tuple[str, str]]:
     """view -> (database features file, query features file) of a case whose database and query
     traversals were described into the folders ``db_features`` and ``query_features``, for images
     ``width`` columns wide."""
     files = {}
-    for name in views:
-        db_window, query_window = view_windows(name, width=width)
-        files[name] = (feature_file(db_features, window=db_window), feature_file(query_features, window=query_window))
+    for spec in views:
+        db_window, query_window = view_windows(spec, width=width)
+        files[view_name(spec)] = (feature_file(db_features, window=db_window),
+                                  feature_file(query_features, window=query_window))
     return files
-
-
-def side_windows(side: str, *, views: Sequence[str], width: int) -> list[str]:
-    """The distinct windows the views see of one side (``db`` or ``query``), in view order."""
-    found = [view_windows(name, width=width)[SIDES.index(side)] for name in views]
-    return list(dict.fromkeys(found))
-
-
-# -- writing ---------------------------------------------------------------------------------------
 
 
 def _pixels_digest(images: np.ndarray) -> str:
@@ -133,6 +126,12 @@ def frame_indices(path: str | Path) -> np.ndarray:
         return pq.read_table(path, columns=["frame_index"]).column(0).to_numpy().astype(np.int64)
     except (OSError, ValueError, KeyError) as exc:
         raise InputError(path, f"not a readable frame table ({exc})") from exc
+def side_windows(side: str, *, views: Sequence[str | View], width: int) -> list[str]:
+    """The distinct windows the views see of one side (``db`` or ``query``), in view order; the
+    views are :class:`~placebench.views.View` objects (a benchmark's
+    :meth:`~placebench.benchmark.Benchmark.views_of`) or default views' names."""
+    found = [view_windows(name, width=width)[SIDES.index(side)] for name in views]
+    return list(dict.fromkeys(found))
 
 
 def positions_of(index: np.ndarray, wanted: np.ndarray, *, source: str | Path, target: str | Path) -> np.ndarray:

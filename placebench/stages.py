@@ -213,6 +213,9 @@ def _tile(commands) -> None:
     parser.add_argument("--col", required=True, type=int)
     parser.add_argument("-o", "--out", required=True, type=Path, metavar="TILE")
     parser.add_argument("--case", help="the case's name, for error messages")
+    parser.add_argument("--view", action="append", default=[], metavar="NAME:DBWINDOW:QUERYWINDOW",
+                        help="a view and its column windows ('full' or 'xL-R'), once per view in order "
+                             "(default: the default views)")
 
 
 def _run_tile(args) -> str:
@@ -220,7 +223,8 @@ def _run_tile(args) -> str:
     from placebench.views import VIEWS
 
     run_tile(args.adapter, plan=args.plan, features=tuple(args.features), frames=tuple(args.frames), width=args.width,
-             row=args.row, col=args.col, views=VIEWS, out=args.out, case=args.case)
+             row=args.row, col=args.col, views=[_view(text) or text for text in args.view] or VIEWS, out=args.out,
+             case=args.case)
     return f"{args.out} written"
 
 
@@ -233,7 +237,9 @@ def _adapter(commands) -> None:
     parser.add_argument("adapter", metavar="ADAPTER", help="the adapter's variant, e.g. seqslam or seq(hog)")
     parser.add_argument("--db", required=True, type=Path, help="the case's database frames")
     parser.add_argument("--query", required=True, type=Path, help="the case's query frames")
-    parser.add_argument("--view", action="append", required=True, help="a view; repeatable, one --out each")
+    parser.add_argument("--view", action="append", required=True, metavar="NAME[:DBWINDOW:QUERYWINDOW]",
+                        help="a view, a default view's name or its column windows ('full' or 'xL-R'); "
+                             "repeatable, one --out each")
     parser.add_argument("-o", "--out", action="append", required=True, type=Path, metavar="PARQUET",
                         help="matches file of the view in the same position")
     parser.add_argument("--plan", type=Path, help="the case's tile plan (a tiled adapter)")
@@ -249,9 +255,30 @@ def _run_adapter(args) -> str:
     from placebench.pipeline import run_adapter
 
     _pairs(args.view, args.out, what="view")
-    run_adapter(args.adapter, db=args.db, query=args.query, views=dict(zip(args.view, args.out)), plan=args.plan,
+    specs = [_view(text) for text in args.view]
+    windows = {spec.name: spec for spec in specs if spec is not None}
+    names = [spec.name if spec is not None else text for spec, text in zip(specs, args.view)]
+    if windows and len(windows) != len(names):
+        raise InputError(args.out[0], "either every --view gives its windows or none does")
+    run_adapter(args.adapter, db=args.db, query=args.query, views=dict(zip(names, args.out)),
+                windows=windows or None, plan=args.plan,
                 tiles=args.tile or None, features=tuple(args.features) if args.features else None, case=args.case)
     return f"{args.adapter} on {args.case or args.query}: {len(args.view)} views written"
+
+
+def _view(text: str):
+    """The :class:`~placebench.views.View` of ``NAME:DBWINDOW:QUERYWINDOW``; None for a bare name."""
+    if ":" not in text:
+        return None
+    from placebench.features import window_columns
+    from placebench.views import View
+
+    name, _, windows = text.partition(":")
+    db, _, query = windows.partition(":")
+    try:
+        return View(name, window_columns(db), window_columns(query), None)
+    except ValueError as exc:
+        raise InputError(text, f"is not a view NAME:DBWINDOW:QUERYWINDOW ({exc})") from None
 
 
 def _pairs(keys: list[str], outputs: list, *, what: str) -> None:

@@ -39,7 +39,7 @@ from placebench.seqslam.search import SequenceParams
 from placebench.validation import (
     check_distance_matrix, check_features, check_reproducible, guard, read_only,
 )
-from placebench.views import apply_view
+from placebench.views import View, apply_view, view_name
 
 #: A tile whose output path equals this variable's value fails (to test failure handling).
 FAIL_ENV = "PLACEBENCH_FAIL_TILE"
@@ -142,7 +142,7 @@ def _descriptor_adapter(adapter: Matcher) -> DescriptorAdapter:
 
 
 def compute_tile(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, plan: TilePlan, row: int, col: int,
-                 views: Sequence[str], label: str | None = None, case: str | None = None) -> np.ndarray:
+                 views: Sequence[str | View], label: str | None = None, case: str | None = None) -> np.ndarray:
     """One tile: row block ``row`` of ``db`` against column block ``col`` of ``query``, every view,
     from the images (each block described here; :func:`compare_tile` starts from features).
 
@@ -161,8 +161,9 @@ def compute_tile(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, plan: T
     (a, b), (c, d) = plan.rows[row], plan.columns[col]
     db_block, query_block = read_only(db[a:b]), read_only(query[c:d])
     features = {}
-    for name in views:
-        db_view, query_view = apply_view(db_block, query_block, name)
+    for spec in views:
+        name = view_name(spec)
+        db_view, query_view = apply_view(db_block, query_block, spec)
         if view_not_possible(adapter, db_view, query_view):
             features[name] = None
             continue
@@ -171,15 +172,16 @@ def compute_tile(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, plan: T
     return compare_tile(adapter, features, plan=plan, row=row, col=col, label=label, case=case)
 
 
-def describe_case(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, views: Sequence[str],
+def describe_case(adapter: Matcher, db: np.ndarray, query: np.ndarray, *, views: Sequence[str | View],
                   label: str | None = None, case: str | None = None) -> dict[str, tuple[np.ndarray, np.ndarray] | None]:
     """The features of a whole case, once per view: view -> (database features, query features),
     None for a view the adapter cannot match."""
     adapter = _descriptor_adapter(adapter)
     features = {}
     db, query = read_only(db), read_only(query)
-    for name in views:
-        db_view, query_view = apply_view(db, query, name)
+    for spec in views:
+        name = view_name(spec)
+        db_view, query_view = apply_view(db, query, spec)
         if view_not_possible(adapter, db_view, query_view):
             features[name] = None
             continue
@@ -231,7 +233,7 @@ def compare_tile(adapter: Matcher, features: Mapping[str, tuple[np.ndarray, np.n
     return out
 
 
-def view_cannot_match(adapter: Matcher, name: str, *, width: int, height: int) -> str | None:
+def view_cannot_match(adapter: Matcher, name: str | View, *, width: int, height: int) -> str | None:
     """Why ``adapter`` cannot match view ``name`` of frames ``width`` x ``height``, seen as the
     input it declares (:class:`~placebench.adapters.Input`); None if it can."""
     from placebench.features import input_columns
@@ -400,7 +402,7 @@ def _enhanced_minimum(grid: TileGrid, *, view: int, R: int) -> float:
 
 
 def match_case(adapter: Matcher, db: np.ndarray | None, query: np.ndarray | None, *, plan: TilePlan,
-               views: Sequence[str], tiles: Mapping[tuple[int, int], str | Path] | None = None,
+               views: Sequence[str | View], tiles: Mapping[tuple[int, int], str | Path] | None = None,
                skip: Sequence[str] = (), label: str | None = None, case: str | None = None) -> dict[str, Matches]:
     """Matches of a tiled adapter for every view, from tile files or from tiles computed here.
 
@@ -426,7 +428,8 @@ def match_case(adapter: Matcher, db: np.ndarray | None, query: np.ndarray | None
         grid = TileGrid(plan, arrays)
     else:
         grid = TileGrid.from_files(plan, tiles, views=len(views))
-    return {name: match_tiles(adapter, grid, view=k) for k, name in enumerate(views) if name not in skip}
+    return {name: match_tiles(adapter, grid, view=k) for k, name in enumerate(map(view_name, views))
+            if name not in skip}
 
 
 def feature_blocks(features: Mapping[str, tuple], *, plan: TilePlan, row: int,
@@ -441,7 +444,7 @@ def feature_blocks(features: Mapping[str, tuple], *, plan: TilePlan, row: int,
 
 
 def case_features(*, features: tuple[str | Path, str | Path], frames: tuple[str | Path, str | Path], width: int,
-                  views: Sequence[str]) -> dict[str, tuple]:
+                  views: Sequence[str | View]) -> dict[str, tuple]:
     """The features a case's tiles read: the rows of the case's sides (their
     frame tables ``frames``, database and query) in the features folders of their traversals
     (``features``, database and query), for frames ``width`` columns wide."""
@@ -451,8 +454,8 @@ def case_features(*, features: tuple[str | Path, str | Path], frames: tuple[str 
     return read_case_features(files, db=frames[0], query=frames[1])
 
 
-def match_case_features(adapter: Matcher, features: Mapping[str, tuple], *, plan: TilePlan, views: Sequence[str],
-                        skip: Sequence[str] = (), label: str | None = None,
+def match_case_features(adapter: Matcher, features: Mapping[str, tuple], *, plan: TilePlan,
+                        views: Sequence[str | View], skip: Sequence[str] = (), label: str | None = None,
                         case: str | None = None) -> dict[str, Matches]:
     """Matches of a tiled adapter for every view not in ``skip``, every tile computed here from the
     case's features (a case of one tile, whose match job needs no tile jobs)."""
@@ -460,11 +463,12 @@ def match_case_features(adapter: Matcher, features: Mapping[str, tuple], *, plan
                                    col=c, label=label, case=case)
               for r, c in plan.tiles}
     grid = TileGrid(plan, arrays)
-    return {name: match_tiles(adapter, grid, view=k) for k, name in enumerate(views) if name not in skip}
+    return {name: match_tiles(adapter, grid, view=k) for k, name in enumerate(map(view_name, views))
+            if name not in skip}
 
 
 def run_tile(adapter_spec: str, *, plan: str | Path, features: tuple[str | Path, str | Path],
-             frames: tuple[str | Path, str | Path], width: int, row: int, col: int, views: Sequence[str],
+             frames: tuple[str | Path, str | Path], width: int, row: int, col: int, views: Sequence[str | View],
              out: str | Path, case: str | None = None) -> None:
     """Compute one tile of a case for every view from its features and write it (the tile job).
 
@@ -482,3 +486,8 @@ def run_tile(adapter_spec: str, *, plan: str | Path, features: tuple[str | Path,
     tile = compare_tile(adapter, feature_blocks(found, plan=tile_plan, row=row, col=col), plan=tile_plan, row=row,
                         col=col, label=adapter_spec, case=case)
     write_tile(tile, out)
+def view_argument(spec: View) -> str:
+    """``--view`` text of a view: ``NAME:DBWINDOW:QUERYWINDOW`` (:func:`placebench.features.window_name`)."""
+    from placebench.features import window_name
+
+    return f"{spec.name}:{window_name(spec.db_columns)}:{window_name(spec.query_columns)}"

@@ -21,6 +21,8 @@ from workflow_helpers import REPO, make_project, snakemake_command
 SCRIPT = shutil.which("placebench", path=str(Path(sys.executable).parent))
 RULE_FILES = [REPO / "Snakefile", *sorted((REPO / "workflow" / "rules").glob("*.smk"))]
 RULE = re.compile(r"^(?:rule|checkpoint) (\w+):\n((?:[ \t]+.*\n|\n)*)", re.MULTILINE)
+#: A rule defined in a loop, one per benchmark and protocol: ``rule:`` with ``name: f"NAME_{...}"``.
+NAMED_RULE = re.compile(r'^( +)rule:\n +name:\n +f"([a-z_]+?)_\{.*\n((?:\1 +.*\n|\n)*)', re.MULTILINE)
 #: Directives a rule body may hold besides its shell command (never run:, script: or a lambda).
 SHELL_COMMAND = re.compile(r'^\s+shell:\n\s+"\{params\.cli\} ([a-z-]+) ', re.MULTILINE)
 LOGGED = "> {log:q} 2>&1\"\n"
@@ -30,7 +32,10 @@ def rules() -> dict[str, str]:
     """Rule name -> its body, of every rule of the workflow but the target rule ``all``."""
     found = {}
     for path in RULE_FILES:
-        for name, body in RULE.findall(path.read_text()):
+        text = path.read_text()
+        for name, body in RULE.findall(text):
+            found[name] = body
+        for _, name, body in NAMED_RULE.findall(text):
             found[name] = body
     found.pop("all")
     return found
@@ -49,7 +54,8 @@ def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
 
 def test_the_workflow_has_the_rules_of_every_stage():
     assert set(rules()) == {
-        "embedded_dataset", "frames", "positions", "case", "describe", "tile_plan", "tile", "adapter", "evaluate",
+        "embedded_dataset", "frames", "frames_input", "positions", "case", "fit", "describe", "tile_plan", "tile",
+        "adapter", "evaluate",
         "collect_metrics", "report", "route_map", "pair_matrix", "loop_closure", "costs", "bundle", "site",
     }
 
@@ -61,7 +67,7 @@ def test_every_rule_runs_one_placebench_stage_and_writes_its_log(name):
     command = SHELL_COMMAND.search(body)
     assert command, f"rule {name} is not a shell rule running {{params.cli}} STAGE:\n{body}"
     assert command.group(1) in subcommands()
-    assert "        cli=PLACEBENCH,\n" in body
+    assert re.search(r"^ +cli=PLACEBENCH,$", body, re.MULTILINE), body
     assert body.rstrip(" \n").endswith(LOGGED.rstrip("\n")), body
     assert "    log:\n" in body
 

@@ -16,8 +16,7 @@ from placebench.features import describer_name, describer_spec, side_windows
 from placebench.pairmatrix import pair_matrices
 from placebench.pipeline import dataset_available
 from placebench.registry import display_label, make_adapter, output_name
-from placebench.tiles import is_tiled, read_tile_plan, tile_files
-from placebench.views import VIEWS
+from placebench.tiles import is_tiled, read_tile_plan, tile_files, view_argument
 
 
 validate(config, schema="../schemas/config.schema.yaml")
@@ -67,7 +66,7 @@ wildcard_constraints:
     ),
     traversal=_alternatives(t for b in BENCHMARKS.values() for t in b.traversals),
     rate=r"[0-9.]+fps|native",
-    view=_alternatives(VIEWS),
+    view=_alternatives(v for b in BENCHMARKS.values() for v in b.view_names()),
     sequence=_alternatives(s for b in BENCHMARKS.values() for s in b.loop_sequences()),
 
 
@@ -159,6 +158,12 @@ def cost_runs(wildcards):
     return runs
 
 
+def ranked_view_count(wildcards):
+    """How many views every match job of the ranked protocol computes."""
+    bench = BENCHMARKS[wildcards.benchmark]
+    return len(bench.view_names(bench.ranked_protocol()))
+
+
 def cost_inputs(wildcards):
     inputs = []
     for run in cost_runs(wildcards).values():
@@ -195,22 +200,13 @@ def gps_max_gap(wildcards):
 
 
 def case_inputs(wildcards):
+    """The files the case's protocol builds it from (placebench.protocols), by input name."""
     bench = BENCHMARKS[wildcards.benchmark]
     case = bench.case(wildcards.protocol, wildcards.pair)
-    base = f"results/{{kind}}/{bench.name}/{{traversal}}/{case.rate}.parquet"
-    inputs = {
-        "db_frames": base.format(kind="frames", traversal=case.db_traversal),
-        "query_frames": base.format(kind="frames", traversal=case.query_traversal),
-    }
-    if case.kind == "season_pairs" and bench.ground_truth["kind"] == "position":
-        inputs["db_positions"] = base.format(kind="positions", traversal=case.db_traversal)
-        inputs["query_positions"] = base.format(kind="positions", traversal=case.query_traversal)
-    if case.kind == "season_pairs" and bench.ground_truth["kind"] == "pairs":
-        inputs["gt_file"] = str(data_dir(bench) / bench.ground_truth["file"])
-    if case.kind == "season_pairs" and bench.ground_truth["kind"] == "utm":
-        for side, traversal in (("db_images", case.db_traversal), ("query_images", case.query_traversal)):
-            inputs[side] = str(data_dir(bench) / bench.traversals[traversal]["images"])
-    return inputs
+    return bench.protocol(case.protocol).inputs(
+        bench, case, data_dir=data_dir(bench),
+        frames=lambda traversal: f"results/frames/{bench.name}/{traversal}/{case.rate}.parquet",
+        positions=lambda traversal: f"results/positions/{bench.name}/{traversal}/{case.rate}.parquet")
 
 
 def evaluate_inputs(wildcards):
@@ -250,13 +246,13 @@ def query_parts(wildcards):
 
 
 def case_runs(wildcards):
-    """One entry per matches file of a case: every adapter of the benchmark on every view."""
+    """One entry per matches file of a case: every adapter of the benchmark on every view of its protocol."""
     bench = BENCHMARKS[wildcards.benchmark]
     base = f"results/matches/{bench.name}/{wildcards.protocol}/{wildcards.pair}"
     return [
         {"spec": spec, "view": view, "path": f"{base}/{output_name(spec)}/{view}.parquet"}
         for spec in bench.adapters
-        for view in VIEWS
+        for view in bench.view_names(wildcards.protocol)
     ]
 
 
@@ -354,7 +350,7 @@ def loop_inputs(wildcards):
     rate = rate_token(bench.frames["fps"])
     traversals = bench.loop_sequences()[wildcards.sequence]
     inputs = {"frames": [f"results/frames/{bench.name}/{t}/{rate}.parquet" for t in traversals]}
-    if bench.ground_truth["kind"] == "position":
+    if bench.truth.positions:
         inputs["positions"] = [f"results/positions/{bench.name}/{t}/{rate}.parquet" for t in traversals]
     return inputs
 
@@ -418,7 +414,7 @@ def traversal_sides(bench, traversal, rate):
         for side, name in (("db", case.db_traversal), ("query", case.query_traversal)):
             if name == traversal and case.rate == rate:
                 folder = case_dir(SimpleNamespace(benchmark=bench.name, protocol=case.protocol, pair=case.pair))
-                found.append((f"{folder}/{side}.parquet", side_windows(side, views=VIEWS, width=width)))
+                found.append((f"{folder}/{side}.parquet", side_windows(side, views=bench.views_of(case.protocol), width=width)))
     return found
 
 
@@ -505,8 +501,16 @@ def adapter_features_dir(wildcards):
 
 
 def adapter_view_options(wildcards, output):
-    """``--view NAME --out MATCHES`` for every view of the adapter job, in the order of VIEWS."""
-    return " ".join(options([("--view", view), ("--out", path)]) for view, path in zip(VIEWS, output))
+    """``--view NAME:DBWINDOW:QUERYWINDOW --out MATCHES`` for every view of the case's protocol, in the
+    order of the rule's outputs."""
+    views = BENCHMARKS[wildcards.benchmark].views_of(wildcards.protocol)
+    return " ".join(options([("--view", view_argument(view)), ("--out", path)]) for view, path in zip(views, output))
+
+
+def tile_view_arguments(wildcards):
+    """The tile job's views, in the order of the matches' views: ``--view NAME:DBWINDOW:QUERYWINDOW`` each."""
+    bench = BENCHMARKS[wildcards.benchmark]
+    return options([("--view", view_argument(view)) for view in bench.views_of(wildcards.protocol)])
 
 
 def adapter_input_options(wildcards, input):

@@ -1,4 +1,4 @@
-# Evaluation cases: season pairs and alternate-frame splits, each with its ground truth.
+# Evaluation cases: what each protocol builds (placebench.protocols), each with its ground truth.
 
 
 rule case:

@@ -90,7 +90,7 @@ rule costs:
         cli=PLACEBENCH,
         benchmark=benchmark_arguments,
         runs=cost_runs_json,
-        views=len(VIEWS),
+        views=ranked_view_count,
     threads: 1
     resources:
         mem_mb=1000,

@@ -91,6 +91,7 @@ rule tile:
         cli=PLACEBENCH,
         spec=adapter_spec,
         width=frame_width,
+        views=tile_view_arguments,
     threads: 2
     resources:
         mem_mb=2000,
@@ -102,5 +103,5 @@ rule tile:
     shell:
         "{params.cli} tile {params.spec:q} {input.plan:q} --features {input.features:q} --frames {input.sides:q}"
         " --width {params.width}"
-        " --row {wildcards.row} --col {wildcards.col} --out {output:q}"
+        " --row {wildcards.row} --col {wildcards.col} {params.views} --out {output:q}"
         " --case {wildcards.benchmark}/{wildcards.protocol}/{wildcards.pair} > {log:q} 2>&1"
