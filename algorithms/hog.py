@@ -14,7 +14,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.spatial.distance import cdist
 
 from placebench.adapters import DescriptorAdapter
 
@@ -67,4 +66,6 @@ class HOG(DescriptorAdapter):
 
     def compare(self, db_features: np.ndarray, query_features: np.ndarray, *, n_db: int) -> np.ndarray:
         """Euclidean distances between descriptors, float32 (b, q)."""
+        from scipy.spatial.distance import cdist  # imported here: the registry imports this module
+
         return cdist(db_features, query_features, metric="euclidean").astype(np.float32)

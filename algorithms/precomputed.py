@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.spatial.distance import cdist
 
 from placebench.adapters import DistanceAdapter
 from placebench.descriptors import read_descriptors
@@ -39,6 +38,8 @@ class Precomputed(DistanceAdapter):
         return {"folder": self.folder()}
 
     def distance_matrix(self, db: np.ndarray, query: np.ndarray) -> np.ndarray:
+        from scipy.spatial.distance import cdist  # imported here: the registry imports this module
+
         db_d, query_d = read_descriptors(self.folder(), db), read_descriptors(self.folder(), query)
         if db_d.shape[1] != query_d.shape[1]:
             raise InputError(self.folder(), f"query descriptors have {query_d.shape[1]} dimensions, "

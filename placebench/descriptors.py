@@ -19,7 +19,6 @@ import hashlib
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from placebench.atomic import atomic_path, write_text
 from placebench.errors import InputError
@@ -150,6 +149,8 @@ def matches_path(folder: str | Path, db: np.ndarray, query: np.ndarray) -> Path:
 def read_matches_csv(path: str | Path, *, n_db: int, n_query: int):
     """:class:`~placebench.adapters.Matches` from a ``query_index,matched_db_index,score`` CSV with one
     row per query in order; InputError naming the file for any other content."""
+    import pandas as pd  # imported here: the registry imports this module through the precomputed adapters
+
     from placebench.adapters import Matches
 
     path = Path(path)

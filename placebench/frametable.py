@@ -22,8 +22,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 
 from placebench.atomic import atomic_path
 from placebench.errors import InputError
@@ -92,6 +90,9 @@ def sha256_file(path: str | Path, chunk: int = 1 << 20) -> str:
 
 def write_frame_table(table: FrameTable, path: str | Path) -> None:
     """Write ``table`` to ``path`` (Parquet) atomically."""
+    import pyarrow as pa  # pyarrow is imported by the functions that use it: reading images needs only the class
+    import pyarrow.parquet as pq
+
     n, h, w = table.images.shape
     pixels = pa.FixedSizeBinaryArray.from_buffers(
         pa.binary(h * w), n, [None, pa.py_buffer(np.ascontiguousarray(table.images).tobytes())]
@@ -112,6 +113,9 @@ def write_frame_table(table: FrameTable, path: str | Path) -> None:
 
 def read_frame_table(path: str | Path) -> FrameTable:
     """Read a frame table written by :func:`write_frame_table`."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
     path = Path(path)
     try:
         arrow = pq.read_table(path)
