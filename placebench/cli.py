@@ -419,6 +419,7 @@ def run_match(args: argparse.Namespace) -> int:
     from placebench.atomic import write_text
     from placebench.images import read_image_folder
     from placebench.registry import UnknownAdapterError, make_adapter
+    from placebench.seqslam.kernels import run_parallel
     from placebench.validation import check_matches, guard, read_only
 
     try:
@@ -428,8 +429,9 @@ def run_match(args: argparse.Namespace) -> int:
     overrides = {dest: getattr(args, dest) for dest in PARAMETER_OPTIONS if getattr(args, dest) is not None}
     adapter = configure(adapter, overrides, dict(args.assignments))
     validate(adapter)
-    db = read_image_folder(args.db_dir, crop=args.db_crop, order=args.order)
-    query = read_image_folder(args.query_dir, crop=args.query_crop, order=args.order)
+    # Decoding releases the GIL: the two folders are read at once (the database's error first).
+    db, query = run_parallel(lambda folder, crop: read_image_folder(folder, crop=crop, order=args.order),
+                             [(args.db_dir, args.db_crop), (args.query_dir, args.query_crop)])
     if db.images.shape[1:] != query.images.shape[1:]:
         h, w = query.images.shape[1:]
         raise InputError(

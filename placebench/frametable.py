@@ -16,6 +16,7 @@ Schema metadata under the key ``placebench`` (JSON) holds ``width``, ``height`` 
 from __future__ import annotations
 
 import hashlib
+import importlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +26,20 @@ import numpy as np
 
 from placebench.atomic import atomic_path
 from placebench.errors import InputError
+
+
+class _ImportedOnUse:
+    """A module imported when one of its attributes is first used: reading an image folder needs
+    :class:`FrameTable`, not Parquet, and pyarrow takes longer to import than such a read."""
+
+    def __init__(self, name: str):
+        self._name = name
+
+    def __getattr__(self, attribute: str) -> Any:
+        return getattr(importlib.import_module(self._name), attribute)
+
+
+pa, pq = _ImportedOnUse("pyarrow"), _ImportedOnUse("pyarrow.parquet")
 
 METADATA_KEY = b"placebench"
 
@@ -90,9 +105,6 @@ def sha256_file(path: str | Path, chunk: int = 1 << 20) -> str:
 
 def write_frame_table(table: FrameTable, path: str | Path) -> None:
     """Write ``table`` to ``path`` (Parquet) atomically."""
-    import pyarrow as pa  # pyarrow is imported by the functions that use it: reading images needs only the class
-    import pyarrow.parquet as pq
-
     n, h, w = table.images.shape
     pixels = pa.FixedSizeBinaryArray.from_buffers(
         pa.binary(h * w), n, [None, pa.py_buffer(np.ascontiguousarray(table.images).tobytes())]
@@ -113,9 +125,6 @@ def write_frame_table(table: FrameTable, path: str | Path) -> None:
 
 def read_frame_table(path: str | Path) -> FrameTable:
     """Read a frame table written by :func:`write_frame_table`."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
     path = Path(path)
     try:
         arrow = pq.read_table(path)

@@ -18,11 +18,12 @@ import re
 from pathlib import Path
 
 import cv2
+import ffmpeg
+import imageio_ffmpeg
 import numpy as np
 
 from placebench.errors import InputError
 from placebench.frametable import FrameTable
-from placebench.seqslam.kernels import run_parallel, split_range, thread_count
 from placebench.seqslam.preprocess import RGB2GRAY_WEIGHTS, crop_box_slices, rgb_to_grey
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
@@ -32,6 +33,10 @@ _NUMBER = re.compile(r"(\d+)(?!.*\d)")
 
 
 ORDERS = ("number", "name")
+
+
+def _is_image_name(name: str) -> bool:
+    return not name.startswith(".") and os.path.splitext(name)[1].lower() in IMAGE_SUFFIXES
 
 
 def image_files(folder: str | Path, *, order: str = "number") -> list[Path]:
@@ -71,10 +76,6 @@ def image_files(folder: str | Path, *, order: str = "number") -> list[Path]:
                                      f"number {number}; number every image once or read in file-name order explicitly")
         numbered[number] = entry
     return [numbered[n] for n in sorted(numbered)]
-
-
-def _is_image_name(name: str) -> bool:
-    return not name.startswith(".") and os.path.splitext(name)[1].lower() in IMAGE_SUFFIXES
 
 
 def decode_grey(data: bytes, path: str | Path) -> np.ndarray:
@@ -119,9 +120,6 @@ def resize(images: np.ndarray, *, size: tuple[int, int] = SIZE) -> np.ndarray:
     -------
     ndarray of uint8, shape (N, height, width)
     """
-    import ffmpeg
-    import imageio_ffmpeg
-
     count, height, width = images.shape
     out_w, out_h = size
     stream = (
@@ -141,27 +139,6 @@ def resize(images: np.ndarray, *, size: tuple[int, int] = SIZE) -> np.ndarray:
     if len(stdout) != count * out_w * out_h:
         raise RuntimeError(f"FFmpeg returned {len(stdout)} bytes for {count} frames of {out_w}x{out_h}")
     return np.frombuffer(stdout, np.uint8).reshape(count, out_h, out_w).copy()
-
-
-def _read_image(path: Path) -> tuple[np.ndarray, str]:
-    """The grey image of one file and the SHA-256 of its bytes."""
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise InputError(path, f"cannot be read ({exc.strerror or exc})") from exc
-    return decode_grey(data, path), hashlib.sha256(data).hexdigest()
-
-
-def _read_into(files: list[Path], start: int, stop: int, images: np.ndarray, digests: list[str]) -> None:
-    """Read ``files[start:stop]`` into ``images`` and ``digests``; every image must have the shape of
-    ``images[0]`` (the first file's)."""
-    h0, w0 = images.shape[1:]
-    for i in range(start, stop):
-        image, digests[i] = _read_image(files[i])
-        if image.shape != (h0, w0):
-            raise InputError(files[i], f"is {image.shape[1]}x{image.shape[0]} but {files[0].name} is {w0}x{h0}; "
-                                       "all images of a folder must have one size")
-        images[i] = image
 
 
 def read_image_folder(
@@ -187,14 +164,21 @@ def read_image_folder(
     """
     folder = Path(folder)
     files = image_files(folder, order=order)
-    first, first_digest = _read_image(files[0])
-    images = np.empty((len(files), *first.shape), np.uint8)
-    images[0] = first
-    digests = [first_digest] + [""] * (len(files) - 1)
-    # Decoding releases the GIL: the files are split over the kernel threads, each range raising its
-    # first bad file, and the ranges are collected in order, so the error is the first in file order.
-    ranges = split_range(len(files) - 1, thread_count())
-    run_parallel(_read_into, [(files, 1 + start, 1 + stop, images, digests) for start, stop in ranges])
+    frames, digests = [], []
+    for path in files:
+        try:
+            data = path.read_bytes()
+        except OSError as exc:
+            raise InputError(path, f"cannot be read ({exc.strerror or exc})") from exc
+        image = decode_grey(data, path)
+        if frames and image.shape != frames[0].shape:
+            h0, w0 = frames[0].shape
+            raise InputError(
+                path, f"is {image.shape[1]}x{image.shape[0]} but {files[0].name} is {w0}x{h0}; all images of a folder must have one size"
+            )
+        frames.append(image)
+        digests.append(hashlib.sha256(data).hexdigest())
+    images = np.stack(frames)
     original = (images.shape[2], images.shape[1])
     if original != tuple(size):
         images = resize(images, size=size)

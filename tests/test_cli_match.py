@@ -107,6 +107,18 @@ def test_mixed_image_sizes_are_refused(tmp_path, capsys):
     expect_refusal(capsys, ["match", "seqslam", str(db), str(query), "-o", str(out)], out, "images-00099.png", "one size")
 
 
+@pytest.mark.parametrize("threads", ["1", "2"])
+def test_with_both_folders_bad_the_database_is_named(tmp_path, capsys, monkeypatch, threads):
+    # the two folders are read at once on the kernel threads; the error is the one a reading in
+    # order meets first
+    monkeypatch.setenv("PLACEBENCH_THREADS", threads)
+    db, query = route(tmp_path / "db"), route(tmp_path / "q")
+    (db / "images-00012.png").write_bytes(b"not a png")
+    (query / "images-00003.png").write_bytes(b"not a png")
+    out = tmp_path / "m.csv"
+    expect_refusal(capsys, ["match", "seqslam", str(db), str(query), "-o", str(out)], out, str(db / "images-00012.png"))
+
+
 def test_database_and_query_of_different_sizes_after_crop_are_refused(tmp_path, capsys):
     db, query = route(tmp_path / "db"), route(tmp_path / "q")
     out = tmp_path / "m.csv"

@@ -149,19 +149,3 @@ def test_rgba_with_equal_colour_channels_ignores_alpha(tmp_path):
     alpha = np.random.default_rng(4).integers(0, 256, (32, 64), dtype=np.uint8)
     write_png(tmp_path / "a.png", np.dstack([grey, grey, grey, alpha]))
     np.testing.assert_array_equal(read_image_folder(tmp_path).images[0], grey)
-
-
-@pytest.mark.parametrize("threads", ["1", "2", "3"])
-def test_threads_read_every_file_in_order_and_report_the_first_bad_one(tmp_path, monkeypatch, threads):
-    monkeypatch.setenv("PLACEBENCH_THREADS", threads)
-    images = np.random.default_rng(5).integers(0, 256, (12, 32, 64), dtype=np.uint8)
-    for i, image in enumerate(images):
-        write_png(tmp_path / f"images-{i:05d}.png", image)
-    table = read_image_folder(tmp_path)
-    np.testing.assert_array_equal(table.images, images)
-    assert list(table.source_sha256) == [
-        hashlib.sha256((tmp_path / f"images-{i:05d}.png").read_bytes()).hexdigest() for i in range(12)]
-    write_png(tmp_path / "images-00004.png", np.zeros((40, 80), np.uint8))
-    (tmp_path / "images-00010.png").write_bytes(b"not a png")
-    with pytest.raises(InputError, match="images-00004.png.*all images of a folder must have one size"):
-        read_image_folder(tmp_path)
