@@ -18,17 +18,30 @@ options).
 from __future__ import annotations
 
 import hashlib
+import importlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 
 from placebench.atomic import atomic_path
 from placebench.errors import InputError
+
+
+class _ImportedOnUse:
+    """A module imported when one of its attributes is first used: reading an image folder needs
+    :class:`FrameTable`, not Parquet, and pyarrow takes longer to import than such a read."""
+
+    def __init__(self, name: str):
+        self._name = name
+
+    def __getattr__(self, attribute: str) -> Any:
+        return getattr(importlib.import_module(self._name), attribute)
+
+
+pa, pq = _ImportedOnUse("pyarrow"), _ImportedOnUse("pyarrow.parquet")
 
 METADATA_KEY = b"placebench"
 

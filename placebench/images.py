@@ -13,6 +13,7 @@ frames rule does, in one FFmpeg run per folder. An optional crop ``(x1, y1, x2, 
 from __future__ import annotations
 
 import hashlib
+import os
 import re
 from pathlib import Path
 
@@ -34,6 +35,10 @@ _NUMBER = re.compile(r"(\d+)(?!.*\d)")
 ORDERS = ("number", "name")
 
 
+def _is_image_name(name: str) -> bool:
+    return not name.startswith(".") and os.path.splitext(name)[1].lower() in IMAGE_SUFFIXES
+
+
 def image_files(folder: str | Path, *, order: str = "number") -> list[Path]:
     """The PNG and JPEG files of ``folder`` in frame-number order (``order="number"``) or in
     file-name order (``order="name"``).
@@ -47,14 +52,14 @@ def image_files(folder: str | Path, *, order: str = "number") -> list[Path]:
     folder = Path(folder)
     if not folder.is_dir():
         raise InputError(folder, "is not a folder of images")
-    entries = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and not p.name.startswith("."))
-    for entry in entries:
+    with os.scandir(folder) as listing:  # the entries' types come with the listing: no stat per file
+        found = sorted((e for e in listing if _is_image_name(e.name)), key=lambda e: e.name)
+    entries = [folder / entry.name for entry in found]
+    for entry, path in zip(found, entries):
         if entry.is_dir():
-            raise InputError(entry, "is a directory, not an image")
-        if not entry.exists():
-            raise InputError(entry, "is a broken symbolic link")
+            raise InputError(path, "is a directory, not an image")
         if not entry.is_file():
-            raise InputError(entry, "is not a regular file")
+            raise InputError(path, "is not a regular file" if path.exists() else "is a broken symbolic link")
     if not entries:
         raise InputError(folder, f"contains no images ({', '.join(IMAGE_SUFFIXES)})")
     if order == "name" or len(entries) == 1:
@@ -97,6 +102,8 @@ def decode_grey(data: bytes, path: str | Path) -> np.ndarray:
     if image.dtype != np.uint8:
         raise InputError(path, f"has {image.dtype} pixels; only 8-bit images are supported")
     if image.ndim == 3 and image.shape[2] in (3, 4):
+        if (image[:, :, 0] == image[:, :, 1]).all() and (image[:, :, 1] == image[:, :, 2]).all():
+            return np.ascontiguousarray(image[:, :, 0])  # rgb2gray leaves R = G = B unchanged (tests/test_images.py)
         return rgb_to_grey(np.ascontiguousarray(image[:, :, 2::-1]))
     if image.ndim == 3:
         return np.ascontiguousarray(image[:, :, 0])

@@ -133,3 +133,19 @@ def test_reads_the_shared_nordland_folder(shared_dir):
     assert table.frame_index[0] == 10 and np.all(np.diff(table.frame_index) > 0)
     first = cv2.imread(str(shared_dir / "data" / "nordland-64x32" / "winter" / "images-00010.png"))
     np.testing.assert_array_equal(table.images[0], first[..., 0])
+
+
+def test_rgb2gray_leaves_every_equal_channel_value_unchanged():
+    # The reader takes one channel of an R = G = B image instead of converting it: exact because the
+    # weights sum to 1, so every grey level v gives round(v * (wR + wG + wB)) = v.
+    from placebench.seqslam.preprocess import rgb_to_grey
+
+    levels = np.arange(256, dtype=np.uint8)
+    np.testing.assert_array_equal(rgb_to_grey(np.stack([levels] * 3, axis=-1)), levels)
+
+
+def test_rgba_with_equal_colour_channels_ignores_alpha(tmp_path):
+    grey = np.random.default_rng(3).integers(0, 256, (32, 64), dtype=np.uint8)
+    alpha = np.random.default_rng(4).integers(0, 256, (32, 64), dtype=np.uint8)
+    write_png(tmp_path / "a.png", np.dstack([grey, grey, grey, alpha]))
+    np.testing.assert_array_equal(read_image_folder(tmp_path).images[0], grey)
