@@ -1,4 +1,4 @@
-"""Precomputed: descriptors computed elsewhere (:mod:`placebench.descriptors`), compared by
+"""Precomputed: descriptors computed elsewhere (:mod:`placebench.adapters.descriptors`), compared by
 Euclidean distance like any descriptor method, and searchable as ``seq(precomputed)``.
 
 The folder of descriptor files is the parameter ``folder``; left empty, it is the environment
@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from placebench.adapters import DistanceAdapter
-from placebench.descriptors import read_descriptors
+from placebench.adapters.descriptors import read_descriptors
 from placebench.errors import InputError
 
 

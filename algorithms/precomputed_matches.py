@@ -1,5 +1,5 @@
 """Precomputed matches: one match per query computed elsewhere, read from
-``<folder>/<db digest>-<query digest>.csv`` (:mod:`placebench.descriptors`), so that any protocol
+``<folder>/<db digest>-<query digest>.csv`` (:mod:`placebench.adapters.descriptors`), so that any protocol
 and every view of the viewpoint test scores them.
 
 The folder is the parameter ``folder``; left empty, the environment variable ``PLACEBENCH_MATCHES``,
@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from placebench.adapters import Matcher, Matches
-from placebench.descriptors import matches_path, read_matches_csv
+from placebench.adapters.descriptors import matches_path, read_matches_csv
 
 
 @dataclass(frozen=True)

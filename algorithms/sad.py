@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from placebench.adapters import DescriptorAdapter
-from placebench.seqslam import patch_normalise, sad_matrix
+from placebench.adapters.seqslam import patch_normalise, sad_matrix
 
 
 @dataclass(frozen=True)

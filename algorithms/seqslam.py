@@ -14,9 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from placebench.adapters import DescriptorAdapter, SequenceSearch
-from placebench.seqslam.difference import difference_matrix
-from placebench.seqslam.preprocess import patch_normalise
-from placebench.seqslam.search import SequenceParams
+from placebench.adapters.seqslam.difference import difference_matrix
+from placebench.adapters.seqslam.preprocess import patch_normalise
+from placebench.adapters.seqslam.search import SequenceParams
 
 
 @dataclass(frozen=True)

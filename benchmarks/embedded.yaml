@@ -1,7 +1,7 @@
 name: embedded
 title: Embedded route in summer, winter and dusk (generated)
 description: >
-  A railway route in Norway rendered by the project (placebench.synth, seed from the config) in
+  A railway route in Norway rendered by the project (placebench.embedded.synth, seed from the config) in
   three conditions with strong appearance change: summer light, snow with loss of texture, and dusk
   with a colour cast and sensor noise. Each traversal runs at its own varying speed and stops at a
   station, so frame index is not place; ground truth comes from each traversal's GPS log. See

@@ -8,10 +8,10 @@ Subcommands:
   workflow's full report of one pair of folders (:mod:`placebench.quick`).
 - ``placebench describe ADAPTER FRAMES -o DIR --side SIDE.parquet full,x8-56 ...``: an adapter's
   features of a traversal's frames through column windows (the workflow's describe job,
-  :mod:`placebench.features`); ``placebench fit ADAPTER TRAINING... -o DIR``: its fit on training
-  frames (the fit job, :mod:`placebench.fit`).
+  :mod:`placebench.adapters.features`); ``placebench fit ADAPTER TRAINING... -o DIR``: its fit on training
+  frames (the fit job, :mod:`placebench.adapters.fit`).
 - ``placebench export-views BENCHMARK --data DIR -o views/``: every case's and view's images
-  (:mod:`placebench.exportviews`).
+  (:mod:`placebench.adapters.exportviews`).
 - ``placebench export BENCHMARK.yaml -o BUNDLE`` and ``placebench publish BUNDLE... -o site/``:
   results bundles and the leaderboard site built from them (docs/site.md).
 - the workflow's other stages, one per rule (``embedded-dataset``, ``frames``, ``positions``,
@@ -36,7 +36,7 @@ if TYPE_CHECKING:
 
 # Only what the chosen subcommand needs is imported, inside it: `placebench --help` starts fast.
 
-#: Frame orders of an image folder (placebench.images.ORDERS, restated to keep the import lazy).
+#: Frame orders of an image folder (placebench.data.images.ORDERS, restated to keep the import lazy).
 ORDERS = ("number", "name")
 
 PROG = "placebench"
@@ -193,7 +193,7 @@ def add_describe_parser(commands) -> None:
 
 
 def run_describe(args: argparse.Namespace) -> int:
-    from placebench.features import describe_frames
+    from placebench.adapters.features import describe_frames
 
     sides = [(Path(side), [w for w in windows.split(",") if w]) for side, windows in args.side]
     if not args.window and not sides:
@@ -220,7 +220,7 @@ def add_fit_parser(commands) -> None:
 
 
 def run_fit(args: argparse.Namespace) -> int:
-    from placebench.fit import fit_adapter
+    from placebench.adapters.fit import fit_adapter
 
     fit_adapter(args.adapter, args.training, out=args.out)
     print(f"{PROG} fit: model of {args.adapter} written to {args.out}")
@@ -252,7 +252,7 @@ def add_pair_matrix_parser(commands) -> None:
 
 
 def run_pair_matrix(args: argparse.Namespace) -> int:
-    from placebench.pairmatrix import pair_matrix_figure
+    from placebench.reporting.pairmatrix import pair_matrix_figure
 
     pair_matrix_figure(args.adapter, args.db_features, args.query_features, args.gt, frames=tuple(args.frames),
                        out=args.out, title=args.title)
@@ -277,7 +277,7 @@ def add_export_views_parser(commands) -> None:
 
 
 def run_export_views(args: argparse.Namespace) -> int:
-    from placebench.exportviews import export_views
+    from placebench.adapters.exportviews import export_views
 
     manifest = export_views(args.benchmark, data_dir=args.data, out=args.output)
     print(f"{PROG} export-views: {len(manifest)} image sets written to {args.output}")
@@ -355,8 +355,8 @@ def add_site_commands(commands) -> None:
 
 
 def run_export(args: argparse.Namespace) -> int:
-    from placebench.benchmark import load_benchmark, present_traversals
     from placebench.pipeline import export_run
+    from placebench.protocols.benchmark import load_benchmark, present_traversals
 
     bench = load_benchmark(args.definition)
     if args.data is not None:
@@ -367,7 +367,7 @@ def run_export(args: argparse.Namespace) -> int:
 
 
 def run_publish(args: argparse.Namespace) -> int:
-    from placebench.site import build_site
+    from placebench.reporting.site import build_site
 
     build_site(args.bundles, args.output)
     print(f"{PROG} publish: site of {len(args.bundles)} bundle(s) written to {args.output}/index.html")
@@ -375,7 +375,7 @@ def run_publish(args: argparse.Namespace) -> int:
 
 
 def run_convert(args: argparse.Namespace) -> int:
-    from placebench.gtfiles import read_corridor_npy, write_pairs_csv
+    from placebench.truth.gtfiles import read_corridor_npy, write_pairs_csv
 
     gt = read_corridor_npy(args.source, n_db=args.n_db, n_query=args.n_query)
     write_pairs_csv(gt, args.output)
@@ -408,7 +408,7 @@ def _field_names(params: Any) -> dict[str, dataclasses.Field]:
 def configure(adapter: Matcher, overrides: dict[str, Any], texts: dict[str, str]) -> Matcher:
     """A new adapter with ``overrides`` applied where its parameters (or, for seq(...), the inner
     adapter's) have them; ``texts`` holds raw ``--set`` values to convert by field type."""
-    from placebench.sequence import SequenceMatcher
+    from placebench.adapters.sequence import SequenceMatcher
 
     if isinstance(adapter, SequenceMatcher):
         outer_fields, inner_fields = _field_names(adapter.params), _field_names(adapter.inner.params)
@@ -465,11 +465,11 @@ def minimum_frames(adapter: Matcher) -> int:
 def run_match(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from placebench.adapters.registry import UnknownAdapterError, make_adapter
+    from placebench.adapters.seqslam.kernels import run_parallel
+    from placebench.adapters.validation import check_matches, guard, read_only
     from placebench.atomic import write_text
-    from placebench.images import read_image_folder
-    from placebench.registry import UnknownAdapterError, make_adapter
-    from placebench.seqslam.kernels import run_parallel
-    from placebench.validation import check_matches, guard, read_only
+    from placebench.data.images import read_image_folder
 
     try:
         adapter = make_adapter(args.algorithm)

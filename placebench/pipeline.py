@@ -16,15 +16,15 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from placebench import metrics
 from placebench.adapters import Matches
+from placebench.adapters.registry import display_label, make_adapter, output_name
 from placebench.atomic import atomic_path
-from placebench.benchmark import Benchmark, Case, fps_of
-from placebench.cases import write_case
+from placebench.data.frametable import read_frame_table, sha256_file, write_frame_table
 from placebench.errors import InputError
-from placebench.frametable import read_frame_table, sha256_file, write_frame_table
-from placebench.registry import display_label, make_adapter, output_name
-from placebench.views import View, apply_view, view
+from placebench.evaluation import metrics
+from placebench.protocols.benchmark import Benchmark, Case, fps_of
+from placebench.protocols.cases import write_case
+from placebench.protocols.views import View, apply_view, view
 
 TABLE_META = b"placebench"
 
@@ -60,11 +60,11 @@ def extract_traversal(bench: Benchmark, traversal: str, rate: str, *, data_dir: 
     size = wanted.size((bench.frames["width"], bench.frames["height"]))
     colour = {"colour": True} if wanted.colour else {}
     if "video" in spec:
-        from placebench.frames import extract_frames
+        from placebench.data.frames import extract_frames
 
         table = extract_frames(Path(data_dir) / spec["video"], fps=fps_of(rate), size=size, progress=True, **colour)
     else:
-        from placebench.images import read_image_folder
+        from placebench.data.images import read_image_folder
 
         table = read_image_folder(Path(data_dir) / spec["images"], size=size, order=spec.get("order", "number"),
                                   **colour)
@@ -84,7 +84,7 @@ def video_clock(traversal: str, spec: dict, *, card: str | Path | None) -> float
 def frame_positions(frames: str | Path, gps: str | Path, *, clock_at_video_start_s: float, max_gap_s: float,
                     out: str | Path) -> None:
     """Latitude and longitude of every frame, interpolated from the GPS log (NaN in gaps)."""
-    from placebench.gps import interpolate_positions, read_gps_log
+    from placebench.data.gps import interpolate_positions, read_gps_log
 
     table = read_frame_table(frames)
     if len(table) == 0:
@@ -130,22 +130,22 @@ def run_adapter(adapter_spec: str, *, db: str | Path, query: str | Path, views: 
                 features: tuple[str | Path, str | Path] | None = None, case: str | None = None,
                 windows: Mapping[str, View] | None = None) -> None:
     """Run one adapter on a case, once per view; ``views`` maps view name -> output path and
-    ``windows`` view name -> its :class:`~placebench.views.View` (the benchmark's
-    :meth:`~placebench.benchmark.Benchmark.views_of`; without it, the default views).
+    ``windows`` view name -> its :class:`~placebench.protocols.views.View` (the benchmark's
+    :meth:`~placebench.protocols.benchmark.Benchmark.views_of`; without it, the default views).
 
-    With ``plan`` (the case's tile plan, for an adapter that :mod:`placebench.tiles` can tile) the
+    With ``plan`` (the case's tile plan, for an adapter that :mod:`placebench.adapters.tiles` can tile) the
     matches come from the tiles: ``tiles`` lists every tile file in the plan's order; without
     them (a case of one tile) the tiles are computed here, from ``features``, the features folders
-    of the case's database and query traversals (:mod:`placebench.features`), or, without them,
+    of the case's database and query traversals (:mod:`placebench.adapters.features`), or, without them,
     from the images. Without ``plan`` the adapter's
     ``match()`` runs on the whole case. The adapter sees read-only images and every output is
-    checked; a failure raises :class:`~placebench.validation.AdapterError` naming the adapter,
+    checked; a failure raises :class:`~placebench.adapters.validation.AdapterError` naming the adapter,
     ``case`` (e.g. ``embedded/seasons/summer-winter``) and the view, and writes nothing.
     """
-    from placebench.tiles import (
+    from placebench.adapters.tiles import (
         case_features, match_case, match_case_features, read_case_plan, read_tile_plan, view_cannot_match,
     )
-    from placebench.validation import check_matches, guard, read_only
+    from placebench.adapters.validation import check_matches, guard, read_only
 
     with guard(adapter_spec, case=case):
         adapter = make_adapter(adapter_spec)
@@ -236,13 +236,13 @@ def evaluate(gt: str | Path, *, runs: list[dict], labels: dict[str, str], out_me
 
     ``runs`` lists one dict per matches file: ``adapter``, ``label``, ``view`` and ``path``;
     ``labels`` (benchmark, protocol, pair) are copied into every row. With ``query`` (the case's
-    query frames) the per-query outcomes also hold each query's conditions (:mod:`placebench.conditions`).
+    query frames) the per-query outcomes also hold each query's conditions (:mod:`placebench.evaluation.conditions`).
     With ``soft`` (the case's soft ground truth) a match in it but not in ``gt`` is neither correct
     nor wrong (docs/metrics.md, "Soft ground truth"): the rows then count such matches
     (``n_soft_only``) and the per-query outcomes mark them (``soft_only``).
     """
-    from placebench.conditions import query_conditions
-    from placebench.groundtruth import read_ground_truth
+    from placebench.evaluation.conditions import query_conditions
+    from placebench.truth.groundtruth import read_ground_truth
 
     truth = read_ground_truth(gt)
     soft_truth = None if soft is None else read_ground_truth(soft)
@@ -334,9 +334,9 @@ def loop_closure(bench: Benchmark, sequence: str, adapter_spec: str, *, frames: 
 
     ``frames`` (and, for ground truth by position, ``positions``) list the sequence's traversals in order.
     """
-    from placebench.loops import loop_closure_proposals, loop_ground_truth, self_similarity_figure
+    from placebench.evaluation.loops import loop_closure_proposals, loop_ground_truth, self_similarity_figure
 
-    from placebench.validation import check_distance_matrix, guard, read_only
+    from placebench.adapters.validation import check_distance_matrix, guard, read_only
 
     adapter = make_adapter(adapter_spec)
     tables = [read_frame_table(path) for path in frames]
@@ -378,7 +378,7 @@ def dataset_available(bench: Benchmark, data: dict[str, str | None], *, generate
 
 def generate_embedded(out_dir: str | Path, *, seed: int, duration_s: float | None = None, workers: int = 1) -> None:
     """Render the embedded default dataset into ``out_dir`` (``workers`` processes side by side)."""
-    from placebench.synth import generate_embedded_dataset
+    from placebench.embedded.synth import generate_embedded_dataset
 
     options = {} if duration_s is None else {"duration_s": duration_s}
     generate_embedded_dataset(out_dir, seed=seed, workers=workers, **options)
@@ -410,9 +410,9 @@ def make_report(bench: Benchmark, *, metrics: str, curves: str, queries: str, fr
     """Render the benchmark's report with its provenance; with ``route_logs``, its route map section
     shows ``route_map.png`` of ``out_dir`` and the counts table ``route_counts``
     (:func:`draw_route_map`)."""
+    from placebench.evaluation.stats import BootstrapSettings
     from placebench.provenance import git_commit, package_versions
-    from placebench.report import render_report
-    from placebench.stats import BootstrapSettings
+    from placebench.reporting.report import render_report
 
     inputs = {}
     for path in frames:
@@ -434,7 +434,7 @@ def make_report(bench: Benchmark, *, metrics: str, curves: str, queries: str, fr
     }
     extra = []
     if route_logs:
-        from placebench.report import Section
+        from placebench.reporting.report import Section
 
         counts = pd.read_parquet(route_counts)
         extra.append(Section(
@@ -451,7 +451,7 @@ def make_report(bench: Benchmark, *, metrics: str, curves: str, queries: str, fr
 
 def draw_route_map(bench: Benchmark, logs: dict[str, str], *, out_figure: str | Path, out_counts: str | Path) -> None:
     """The benchmark's route map (PNG) and the counts of each GPS log's defects (Parquet)."""
-    from placebench.routemap import route_map
+    from placebench.reporting.routemap import route_map
 
     counts = route_map(logs, out_figure=out_figure, title=f"{bench.title}: GPS logs")
     write_table(counts, out_counts)
@@ -463,9 +463,9 @@ def export_run(bench: Benchmark, *, project: str | Path = ".", reports: str | Pa
     (from its collected tables, cases, frame tables and the report's provenance)."""
     import json
 
-    from placebench.bundle import export_bundle
     from placebench.errors import InputError
-    from placebench.pairmatrix import pair_matrices
+    from placebench.reporting.bundle import export_bundle
+    from placebench.reporting.pairmatrix import pair_matrices
 
     project = Path(project)
     reports = project / reports

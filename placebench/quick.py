@@ -64,8 +64,8 @@ def quick_benchmark(db_dir: Path, query_dir: Path, *, ground_truth: dict, adapte
 def check_ground_truth_file(spec: dict, *, db_dir: Path, query_dir: Path, order: str = "number") -> None:
     """Read the ground-truth file once against the folders' image counts, so that its defects are
     reported (or, clipped, warned of) before any frame is extracted."""
-    from placebench.gtfiles import read_pairs_file
-    from placebench.images import image_files
+    from placebench.data.images import image_files
+    from placebench.truth.gtfiles import read_pairs_file
 
     read_pairs_file(spec["file"], fmt=spec["format"], n_db=len(image_files(db_dir, order=order)),
                     n_query=len(image_files(query_dir, order=order)), out_of_range=spec.get("out_of_range", "refuse"))
@@ -86,7 +86,7 @@ def evaluate_pair(db_dir: Path, query_dir: Path, *, ground_truth: dict, adapters
     ``work`` (default ``out`` + ``.work``) keeps the workflow's files, so a second run reuses them.
     Returns ``out``; raises InputError with the workflow's last lines when it fails.
     """
-    from placebench.benchmark import load_benchmark
+    from placebench.protocols.benchmark import load_benchmark
 
     out = Path(out)
     work = Path(work) if work is not None else out.with_name(out.name + ".work")

@@ -51,8 +51,8 @@ def _definition_arguments(parser) -> None:
 
 def load_stage_benchmark(definition: str | Path, data: str | Path):
     """The benchmark of ``definition`` with the traversals whose data is present under ``data``
-    (:func:`placebench.benchmark.present_traversals`), as the workflow builds its jobs from it."""
-    from placebench.benchmark import load_benchmark, present_traversals
+    (:func:`placebench.protocols.benchmark.present_traversals`), as the workflow builds its jobs from it."""
+    from placebench.protocols.benchmark import load_benchmark, present_traversals
 
     return present_traversals(load_benchmark(definition), data)[0]
 
@@ -191,7 +191,7 @@ def _tile_plan(commands) -> None:
 
 
 def _run_tile_plan(args) -> str:
-    from placebench.tiles import write_tile_plan
+    from placebench.adapters.tiles import write_tile_plan
 
     write_tile_plan(args.db, args.query, size=args.size, out=args.out)
     return f"{args.out} written"
@@ -219,8 +219,8 @@ def _tile(commands) -> None:
 
 
 def _run_tile(args) -> str:
-    from placebench.tiles import run_tile
-    from placebench.views import VIEWS
+    from placebench.adapters.tiles import run_tile
+    from placebench.protocols.views import VIEWS
 
     run_tile(args.adapter, plan=args.plan, features=tuple(args.features), frames=tuple(args.frames), width=args.width,
              row=args.row, col=args.col, views=[_view(text) or text for text in args.view] or VIEWS, out=args.out,
@@ -267,11 +267,11 @@ def _run_adapter(args) -> str:
 
 
 def _view(text: str):
-    """The :class:`~placebench.views.View` of ``NAME:DBWINDOW:QUERYWINDOW``; None for a bare name."""
+    """The :class:`~placebench.protocols.views.View` of ``NAME:DBWINDOW:QUERYWINDOW``; None for a bare name."""
     if ":" not in text:
         return None
-    from placebench.features import window_columns
-    from placebench.views import View
+    from placebench.adapters.features import window_columns
+    from placebench.protocols.views import View
 
     name, _, windows = text.partition(":")
     db, _, query = windows.partition(":")
@@ -311,9 +311,9 @@ def _evaluate_case(commands) -> None:
 
 
 def _run_evaluate_case(args) -> str:
+    from placebench.adapters.registry import display_label, output_name
     from placebench.cli import CommandError
     from placebench.pipeline import evaluate
-    from placebench.registry import display_label, output_name
 
     parts = args.case.split("/")
     if len(parts) != 3 or not all(parts):
@@ -434,8 +434,8 @@ def _run_loop_closure(args) -> str:
 def _costs(commands) -> None:
     parser = _stage(commands, "costs", _run_costs, help="what each adapter's runs cost",
                     description="Write the cost record of the benchmark's adapters (JSON) from the Snakemake "
-                                "benchmark files of their jobs (placebench.costs); RUNS is the JSON of "
-                                "placebench.costs.measure_costs's runs.", inputs=("definition", "data"))
+                                "benchmark files of their jobs (placebench.reporting.costs); RUNS is the JSON of "
+                                "placebench.reporting.costs.measure_costs's runs.", inputs=("definition", "data"))
     _definition_arguments(parser)
     parser.add_argument("--runs", required=True, metavar="JSON", help="adapter output name -> its runs")
     parser.add_argument("--views", required=True, type=int, help="views every job computes")
@@ -443,7 +443,7 @@ def _costs(commands) -> None:
 
 
 def _run_costs(args) -> str:
-    from placebench.costs import measure_costs
+    from placebench.reporting.costs import measure_costs
 
     try:
         runs = json.loads(args.runs)

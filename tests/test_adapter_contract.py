@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 
 from placebench.adapters import DescriptorAdapter, DistanceAdapter, Matches, Matcher
-from placebench.registry import adapter_classes, make_adapter, output_name
-from placebench.testing import check_adapter, check_class
+from placebench.adapters.registry import adapter_classes, make_adapter, output_name
+from placebench.adapters.testing import check_adapter, check_class
 
 
 @pytest.mark.parametrize("name", sorted(adapter_classes()))
 def test_registered_adapter_honours_contract(name, tmp_path, monkeypatch):
     if name == "precomputed":  # descriptors made elsewhere: here, HOG's, stored for every image set
-        from placebench.descriptors import write_descriptors
-        from placebench.testing import contract_image_sets
+        from placebench.adapters.descriptors import write_descriptors
+        from placebench.adapters.testing import contract_image_sets
 
         hog = make_adapter("hog")
         for db, query, _ in contract_image_sets():
@@ -22,9 +22,9 @@ def test_registered_adapter_honours_contract(name, tmp_path, monkeypatch):
                 write_descriptors(hog.describe(images), tmp_path, images)
         monkeypatch.setenv("PLACEBENCH_DESCRIPTORS", str(tmp_path))
     if name == "precomputed-matches":  # matches made elsewhere: here, HOG's, written as placebench match does
+        from placebench.adapters.descriptors import matches_path
+        from placebench.adapters.testing import contract_image_sets
         from placebench.cli import matches_csv
-        from placebench.descriptors import matches_path
-        from placebench.testing import contract_image_sets
 
         for db, query, _ in contract_image_sets():
             matches_path(tmp_path, db, query).write_text(matches_csv(make_adapter("hog").match(db, query)))
@@ -294,7 +294,7 @@ def test_kit_checks_the_fit_stage(cls, message):
 
 
 def test_kit_fits_an_adapter_that_declares_fit_on_training_images_of_their_own():
-    from placebench.testing import contract_image_sets
+    from placebench.adapters.testing import contract_image_sets
 
     check_adapter(_Projected)
     trained = _Projected.trained_on
@@ -303,11 +303,11 @@ def test_kit_fits_an_adapter_that_declares_fit_on_training_images_of_their_own()
 
 
 def test_a_fitted_adapter_is_refused_by_the_workflow_until_definitions_name_training_data(tmp_path):
-    from placebench.features import describe_frames
-    from placebench.frametable import FrameTable, write_frame_table
-    from placebench.registry import registry
-    from placebench.testing import synthetic_route
-    from placebench.validation import AdapterError
+    from placebench.adapters.features import describe_frames
+    from placebench.adapters.registry import registry
+    from placebench.adapters.testing import synthetic_route
+    from placebench.adapters.validation import AdapterError
+    from placebench.data.frametable import FrameTable, write_frame_table
 
     images = synthetic_route(5)
     write_frame_table(FrameTable(images, np.arange(5), np.arange(5.0), np.array(["x"] * 5, dtype=object)),

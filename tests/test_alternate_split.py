@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import yaml
 
-from placebench.benchmark import load_benchmark
+from placebench.data.frametable import FrameTable, read_frame_table, write_frame_table
 from placebench.errors import InputError
-from placebench.frametable import FrameTable, read_frame_table, write_frame_table
-from placebench.groundtruth import read_ground_truth
 from placebench.pipeline import build_case, extract_traversal
+from placebench.protocols.benchmark import load_benchmark
+from placebench.truth.groundtruth import read_ground_truth
 
 REPO = Path(__file__).resolve().parents[1]
 #: The GoPro clip's rate, 29.97 fps, exactly: a source frame n is shown at n * 1001 / 30000 s.

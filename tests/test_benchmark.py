@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import yaml
 
-from placebench.benchmark import load_benchmark
-from placebench.cases import alternate_split_positions, frames_of_fraction
 from placebench.errors import InputError
+from placebench.protocols.benchmark import load_benchmark
+from placebench.protocols.cases import alternate_split_positions, frames_of_fraction
 
 BASE = {
     "name": "tiny",

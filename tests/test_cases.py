@@ -5,11 +5,11 @@ import pandas as pd
 import pytest
 import yaml
 
-from placebench.benchmark import load_benchmark
+from placebench.data.frametable import FrameTable, read_frame_table, write_frame_table
 from placebench.errors import InputError
-from placebench.frametable import FrameTable, read_frame_table, write_frame_table
-from placebench.groundtruth import read_ground_truth
 from placebench.pipeline import build_case
+from placebench.protocols.benchmark import load_benchmark
+from placebench.truth.groundtruth import read_ground_truth
 
 
 def table(indices, source):

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from placebench.testing import synthetic_route
+from placebench.adapters.testing import synthetic_route
 
 SCRIPT = shutil.which("placebench", path=str(Path(sys.executable).parent))
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from placebench.conditions import query_conditions
+from placebench.evaluation.conditions import query_conditions
 
 
 def test_conditions_hand_made():
@@ -19,7 +19,7 @@ def test_conditions_hand_made():
 def test_condition_tables_pool_known_positive_queries():
     import pandas as pd
 
-    from placebench.report import condition_tables
+    from placebench.reporting.report import condition_tables
 
     # one adapter, four queries: q0 near-black and right, q1 stationary and wrong, q2 other and
     # right, q3 other without a true match (not counted)

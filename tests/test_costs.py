@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from placebench.costs import adapter_cost, cpu_model, descriptor_bytes, encode_cost, read_job_benchmark
 from placebench.errors import InputError
+from placebench.reporting.costs import adapter_cost, cpu_model, descriptor_bytes, encode_cost, read_job_benchmark
 
 HEADER = "s\th:m:s\tmax_rss\tmax_vms\tmax_uss\tmax_pss\tio_in\tio_out\tmean_load\tcpu_time\n"
 
@@ -75,10 +75,10 @@ def test_the_cpu_model_is_named():
 
 
 def test_the_frames_a_describe_job_described_are_counted_over_its_windows(tmp_path):
-    from placebench.costs import described_frames
-    from placebench.features import describe_frames
-    from placebench.frametable import FrameTable, write_frame_table
-    from placebench.testing import synthetic_route
+    from placebench.adapters.features import describe_frames
+    from placebench.adapters.testing import synthetic_route
+    from placebench.data.frametable import FrameTable, write_frame_table
+    from placebench.reporting.costs import described_frames
 
     def table(path, images, index):
         n = len(images)

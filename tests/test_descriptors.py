@@ -5,12 +5,12 @@ refused with a message naming it."""
 import numpy as np
 import pytest
 
+from placebench.adapters.descriptors import descriptor_path, image_set_digest, matches_path, write_descriptors
+from placebench.adapters.registry import make_adapter
+from placebench.adapters.testing import synthetic_route
 from placebench.cli import matches_csv
-from placebench.descriptors import descriptor_path, image_set_digest, matches_path, write_descriptors
 from placebench.errors import InputError
-from placebench.registry import make_adapter
-from placebench.testing import synthetic_route
-from placebench.views import VIEWS, apply_view
+from placebench.protocols.views import VIEWS, apply_view
 
 
 @pytest.fixture
@@ -21,7 +21,7 @@ def route():
 
 
 def precomputed(folder):
-    from algorithms.precomputed import Precomputed
+    from placebench.algorithms.precomputed import Precomputed
 
     return Precomputed(folder=str(folder))
 
@@ -85,7 +85,7 @@ def test_rows_are_found_image_by_image(tmp_path):
     images = synthetic_route(6, seed=1)
     descriptors = np.arange(12, dtype=np.float32).reshape(6, 2)
     write_descriptors(descriptors, tmp_path, images)
-    from placebench.descriptors import read_descriptors
+    from placebench.adapters.descriptors import read_descriptors
 
     np.testing.assert_array_equal(read_descriptors(tmp_path, images[[4, 1]]), descriptors[[4, 1]])
 
@@ -106,7 +106,7 @@ def test_missing_descriptors_and_mismatched_dimensions(tmp_path):
 
 
 def precomputed_matches(folder):
-    from algorithms.precomputed_matches import PrecomputedMatches
+    from placebench.algorithms.precomputed_matches import PrecomputedMatches
 
     return PrecomputedMatches(folder=str(folder))
 

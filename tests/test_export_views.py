@@ -11,10 +11,10 @@ import pandas as pd
 import pytest
 import yaml
 
+from placebench.adapters.descriptors import image_set_digest
+from placebench.adapters.registry import make_adapter
 from placebench.cli import matches_csv
-from placebench.descriptors import image_set_digest
-from placebench.registry import make_adapter
-from placebench.views import VIEWS
+from placebench.protocols.views import VIEWS
 from workflow_helpers import REPO, snakemake
 
 PLACEBENCH = [sys.executable, "-m", "placebench.cli"]

@@ -17,15 +17,15 @@ from tile_helpers import MINI_BENCHMARK, executed_outputs, make_mini_project
 from workflow_helpers import snakemake
 
 from placebench.errors import InputError
-from placebench.features import (
+from placebench.adapters.features import (
     case_feature_files, describe_frames, describer_name, read_features, read_side_features, view_windows,
     window_columns, window_name,
 )
-from placebench.frametable import FrameTable, write_frame_table
-from placebench.registry import make_adapter
-from placebench.testing import synthetic_route
-from placebench.validation import AdapterError
-from placebench.views import VIEWS
+from placebench.adapters.registry import make_adapter
+from placebench.adapters.testing import synthetic_route
+from placebench.adapters.validation import AdapterError
+from placebench.data.frametable import FrameTable, write_frame_table
+from placebench.protocols.views import VIEWS
 
 IMAGES = synthetic_route(9, seed=3)
 
@@ -105,7 +105,7 @@ def test_each_window_describes_the_frames_of_the_sides_that_see_it_and_each_side
 
 
 def test_a_window_the_adapter_cannot_match_is_written_as_not_run(tmp_path, monkeypatch):
-    from algorithms.hog import HOG
+    from placebench.algorithms.hog import HOG
 
     monkeypatch.setattr(HOG, "min_size", (16, 16))
     frames = write_table(tmp_path / "db.parquet", IMAGES)

@@ -16,14 +16,14 @@ import yaml
 from tile_helpers import MINI_BENCHMARK, executed_outputs, make_mini_project
 from workflow_helpers import snakemake
 
-from placebench.benchmark import load_benchmark
+from placebench.adapters.features import describe_frames, read_features
+from placebench.adapters.fit import fit_adapter
+from placebench.adapters.registry import registry
+from placebench.adapters.testing import check_adapter, synthetic_route
+from placebench.adapters.validation import AdapterError
+from placebench.data.frametable import FrameTable, read_frame_table, write_frame_table
 from placebench.errors import InputError
-from placebench.features import describe_frames, read_features
-from placebench.fit import fit_adapter
-from placebench.frametable import FrameTable, read_frame_table, write_frame_table
-from placebench.registry import registry
-from placebench.testing import check_adapter, synthetic_route
-from placebench.validation import AdapterError
+from placebench.protocols.benchmark import load_benchmark
 
 #: A fitted descriptor: PCA of patch-normalised pixels (each image resized to 16x8, less its mean,
 #: divided by its standard deviation), the components signed so that their largest entry is positive.

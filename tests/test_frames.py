@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from placebench.errors import InputError
-from placebench.frames import (
+from placebench.data.frames import (
     GREY_FILTER,
     extract_frames,
     extract_frames_to_table,
@@ -20,7 +20,7 @@ from placebench.frames import (
     probe_video,
     selection_options,
 )
-from placebench.frametable import read_frame_table, sha256_file
+from placebench.data.frametable import read_frame_table, sha256_file
 
 GOPRO_FRAME_S = Fraction(1001, 30000)  # 29.97 fps
 
@@ -31,7 +31,7 @@ def ffmpeg(*args: str) -> None:
 
 def vfr_selection(n_frames: int, frame_s: Fraction, fps: Fraction) -> list[int]:
     """Indices of the source frames FFmpeg's vfr mode keeps at ``fps``, written out from the rule
-    stated in placebench.frames (exact arithmetic, ties kept)."""
+    stated in placebench.data.frames (exact arithmetic, ties kept)."""
     kept, next_tick = [], 0
     duration = frame_s * fps
     for n in range(n_frames):

@@ -10,8 +10,8 @@ import subprocess
 import numpy as np
 import pytest
 
+from placebench.data.frames import VideoInfo, _check_coverage, extract_frames, ffmpeg_exe
 from placebench.errors import InputError
-from placebench.frames import VideoInfo, _check_coverage, extract_frames, ffmpeg_exe
 
 
 @pytest.fixture(scope="module")

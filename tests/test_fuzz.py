@@ -15,9 +15,9 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from placebench.data.gps import HEADER, read_gps_log
+from placebench.data.images import read_image_folder
 from placebench.errors import InputError
-from placebench.gps import HEADER, read_gps_log
-from placebench.images import read_image_folder
 
 EXAMPLES = int(os.environ.get("PLACEBENCH_FUZZ_EXAMPLES", "150"))
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,

@@ -11,7 +11,7 @@ import pyproj
 import pytest
 
 from placebench.errors import InputError
-from placebench.gps import (
+from placebench.data.gps import (
     GpsLogWarning,
     WARNING_KINDS,
     interpolate_positions,
@@ -156,7 +156,7 @@ ROWS_WITH_EACH_DEFECT = [
 
 def test_each_defect_is_counted_and_dropped_or_kept(tmp_path: Path, caplog) -> None:
     path = write_log(tmp_path / "defects.csv", ROWS_WITH_EACH_DEFECT)
-    with caplog.at_level(logging.WARNING, logger="placebench.gps"), pytest.warns(GpsLogWarning) as caught:
+    with caplog.at_level(logging.WARNING, logger="placebench.data.gps"), pytest.warns(GpsLogWarning) as caught:
         log = read_gps_log(path)
     expected = {
         "malformed_row": 3,
@@ -177,7 +177,7 @@ def test_each_defect_is_counted_and_dropped_or_kept(tmp_path: Path, caplog) -> N
     np.testing.assert_array_equal(log.line, [2, 3, 12, 15, 16])
     assert log.max_gap_s == 2.0
     assert len(caught) == len(expected)
-    assert len([r for r in caplog.records if r.name == "placebench.gps"]) == len(expected)
+    assert len([r for r in caplog.records if r.name == "placebench.data.gps"]) == len(expected)
     assert any("1 rows whose time runs backwards dropped" in str(w.message) for w in caught)
 
 

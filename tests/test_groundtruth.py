@@ -11,7 +11,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from placebench.errors import InputError
-from placebench.groundtruth import (
+from placebench.truth.groundtruth import (
     GroundTruth,
     by_frame_sync,
     by_position,

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from placebench.errors import InputError
-from placebench.gtfiles import read_corridor_npy, read_pairs_csv
+from placebench.truth.gtfiles import read_corridor_npy, read_pairs_csv
 
 
 def test_pairs_csv(tmp_path):
@@ -80,7 +80,7 @@ def test_real_corridor_ground_truth(shared_dir):
 
 def test_convert_gt_command(tmp_path, shared_dir):
     from placebench.cli import main
-    from placebench.gtfiles import read_pairs_csv
+    from placebench.truth.gtfiles import read_pairs_csv
 
     out = tmp_path / "gt.csv"
     source = shared_dir / "data/corridor/ground_truth_new.npy"

@@ -10,9 +10,9 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 
+from placebench.adapters.seqslam.preprocess import RGB2GRAY_WEIGHTS
+from placebench.data.images import read_image_folder
 from placebench.errors import InputError
-from placebench.images import read_image_folder
-from placebench.seqslam.preprocess import RGB2GRAY_WEIGHTS
 
 
 def write_png(path, image):
@@ -138,7 +138,7 @@ def test_reads_the_shared_nordland_folder(shared_dir):
 def test_rgb2gray_leaves_every_equal_channel_value_unchanged():
     # The reader takes one channel of an R = G = B image instead of converting it: exact because the
     # weights sum to 1, so every grey level v gives round(v * (wR + wG + wB)) = v.
-    from placebench.seqslam.preprocess import rgb_to_grey
+    from placebench.adapters.seqslam.preprocess import rgb_to_grey
 
     levels = np.arange(256, dtype=np.uint8)
     np.testing.assert_array_equal(rgb_to_grey(np.stack([levels] * 3, axis=-1)), levels)

@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
+from placebench.data.images import image_files, read_image_folder
 from placebench.errors import InputError
-from placebench.images import image_files, read_image_folder
 
 
 def frame(value: int) -> np.ndarray:

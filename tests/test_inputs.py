@@ -13,11 +13,11 @@ from tile_helpers import MINI_BENCHMARK, executed_outputs, make_mini_project
 from workflow_helpers import snakemake
 
 from placebench.adapters import Input
-from placebench.features import input_columns
-from placebench.frametable import FrameTable, read_frame_table, write_frame_table
+from placebench.adapters.features import input_columns
+from placebench.adapters.registry import make_adapter
+from placebench.data.frametable import FrameTable, read_frame_table, write_frame_table
 from placebench.pipeline import read_matches
-from placebench.registry import make_adapter
-from placebench.views import VIEWS, apply_view
+from placebench.protocols.views import VIEWS, apply_view
 
 
 def test_an_input_is_named_by_its_size_and_colour_and_the_benchmarks_frames_have_no_name():
@@ -101,7 +101,7 @@ def install_colour_adapter(site: Path, shapes: Path) -> dict[str, str]:
 
 
 def test_the_colour_adapter_passes_the_contract_kit_on_colour_images_of_its_size(tmp_path, monkeypatch):
-    from placebench.testing import check_adapter, contract_image_sets
+    from placebench.adapters.testing import check_adapter, contract_image_sets
 
     install_colour_adapter(tmp_path / "site", tmp_path / "shapes.txt")
     monkeypatch.syspath_prepend(str(tmp_path / "site"))

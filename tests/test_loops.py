@@ -1,6 +1,6 @@
 import numpy as np
 
-from placebench.loops import loop_closure_proposals, loop_ground_truth
+from placebench.evaluation.loops import loop_closure_proposals, loop_ground_truth
 
 
 def test_proposals_skip_recent_frames_and_the_first_ones():

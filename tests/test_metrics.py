@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from placebench import metrics
 from placebench.adapters import Matches, nearest_matches
-from placebench.groundtruth import GroundTruth, by_frame_sync, by_position, from_pairs
+from placebench.evaluation import metrics
+from placebench.truth.groundtruth import GroundTruth, by_frame_sync, by_position, from_pairs
 
 
 def gt_from(true: dict[int, list[int]], n_db: int, n_query: int) -> GroundTruth:

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from placebench.adapters.registry import make_adapter
 from placebench.errors import InputError
-from placebench.groundtruth import by_frame_sync, write_ground_truth
-from placebench.pairmatrix import pair_matrix_figure, pool_edges, pooled_distances
-from placebench.registry import make_adapter
+from placebench.reporting.pairmatrix import pair_matrix_figure, pool_edges, pooled_distances
+from placebench.truth.groundtruth import by_frame_sync, write_ground_truth
 
 
 def test_pool_edges_split_into_nearly_equal_runs():
@@ -34,7 +34,7 @@ def test_cells_are_the_means_of_their_runs_whatever_the_block(block_rows):
 
 
 def _table(path, images, index):
-    from placebench.frametable import FrameTable, write_frame_table
+    from placebench.data.frametable import FrameTable, write_frame_table
 
     n = len(images)
     write_frame_table(FrameTable(images, np.asarray(index), np.arange(n, dtype=float), np.array(["x"] * n, dtype=object)),
@@ -43,7 +43,7 @@ def _table(path, images, index):
 
 
 def test_a_picture_is_drawn_and_bad_inputs_are_named(tmp_path):
-    from placebench.features import describe_frames
+    from placebench.adapters.features import describe_frames
 
     images = np.random.default_rng(1).integers(0, 255, (6, 32, 64), dtype=np.uint8)
     traversal = _table(tmp_path / "summer.parquet", images, np.arange(6))
@@ -62,7 +62,7 @@ def test_a_picture_is_drawn_and_bad_inputs_are_named(tmp_path):
         pair_matrix_figure("sad", features, features, wrong, frames=(db, query), out=tmp_path / "other.png", title="")
     assert str(wrong) in str(raised.value) and not (tmp_path / "other.png").exists()
     narrow = tmp_path / "narrow"
-    from algorithms.sad import SAD
+    from placebench.algorithms.sad import SAD
 
     original = SAD.min_size
     SAD.min_size = (65, 1)
@@ -82,8 +82,8 @@ def test_pictures_are_listed_per_ranked_case_and_algorithm_that_can_match_the_fr
     from dataclasses import replace
     from pathlib import Path
 
-    from placebench.benchmark import load_benchmark
-    from placebench.pairmatrix import pair_matrices
+    from placebench.protocols.benchmark import load_benchmark
+    from placebench.reporting.pairmatrix import pair_matrices
 
     bench = load_benchmark(Path(__file__).resolve().parents[1] / "benchmarks" / "embedded.yaml")
     listed = pair_matrices(bench, reports="reports")

@@ -9,12 +9,12 @@ import cv2
 import numpy as np
 import pytest
 
+from placebench.data.readers.tutorial import read_tutorial_npz
+from placebench.data.readers.utm import read_utm_set, utm_of_name
+from placebench.data.readers.vprbench import GroundTruthFileWarning, read_vprbench_npy
 from placebench.errors import InputError
-from placebench.groundtruth import by_frame_sync, write_ground_truth
-from placebench.gtfiles import read_corridor_npy, read_pairs_file
-from placebench.readers.tutorial import read_tutorial_npz
-from placebench.readers.utm import read_utm_set, utm_of_name
-from placebench.readers.vprbench import GroundTruthFileWarning, read_vprbench_npy
+from placebench.truth.groundtruth import by_frame_sync, write_ground_truth
+from placebench.truth.gtfiles import read_corridor_npy, read_pairs_file
 
 
 def object_rows(rows):
@@ -191,10 +191,10 @@ def utm_case(tmp_path, *, query_zone="10@S", bad_name=None):
     """build_case of a benchmark with ground truth of kind utm on folders made here."""
     import yaml
 
-    from placebench.benchmark import load_benchmark
-    from placebench.frametable import write_frame_table
-    from placebench.images import read_image_folder
+    from placebench.data.frametable import write_frame_table
+    from placebench.data.images import read_image_folder
     from placebench.pipeline import build_case
+    from placebench.protocols.benchmark import load_benchmark
 
     utm_image(tmp_path / "data" / "database", 1000, 5000)
     utm_image(tmp_path / "data" / "database", 1040, 5000)
@@ -220,7 +220,7 @@ def utm_case(tmp_path, *, query_zone="10@S", bad_name=None):
 
 
 def test_utm_case_has_hard_and_soft_truth(tmp_path):
-    from placebench.groundtruth import read_ground_truth
+    from placebench.truth.groundtruth import read_ground_truth
 
     out = utm_case(tmp_path)
     # the query at 1010 m east: database 1000 (10 m) within 25 m, 1040 (30 m) within the soft 30 m only
@@ -242,7 +242,7 @@ def test_utm_case_errors_name_the_file(tmp_path):
 
 
 def test_frame_sync_and_position_take_a_hard_and_a_soft_tolerance():
-    from placebench.softtruth import frame_sync_hard_soft, position_hard_soft
+    from placebench.truth.softtruth import frame_sync_hard_soft, position_hard_soft
 
     frames = np.arange(5)
     truth = frame_sync_hard_soft(frames, frames, tolerance_frames=0, soft_tolerance_frames=1)

@@ -8,7 +8,7 @@ import textwrap
 
 import pytest
 
-from placebench.registry import _collect
+from placebench.adapters.registry import _collect
 
 GOOD = textwrap.dedent('''
     from dataclasses import dataclass

@@ -3,8 +3,8 @@
 import pandas as pd
 import pytest
 
-from placebench.report import crop_shift_table, leaderboard
-from placebench.views import CROP_VIEWS, FULL, VIEWS
+from placebench.protocols.views import CROP_VIEWS, FULL, VIEWS
+from placebench.reporting.report import crop_shift_table, leaderboard
 
 
 def rows(adapter, auc, views=VIEWS, pairs=("a-b", "b-a")):
@@ -42,7 +42,7 @@ def test_crop_shift_table_orders_views():
 
 
 def test_markdown_shows_user_text_as_text():
-    from placebench.report import Section, _markdown
+    from placebench.reporting.report import Section, _markdown
 
     hostile = "<script>alert(1)</script> | *bold* [link](http://x) $5 and $10"
     table = pd.DataFrame({"adapter": [hostile], "R@1": [0.5]})
@@ -54,7 +54,7 @@ def test_markdown_shows_user_text_as_text():
 
 
 def test_figure_labels_are_never_parsed_as_math(tmp_path):
-    from placebench.report import _crop_figure
+    from placebench.reporting.report import _crop_figure
 
     # with math text on, "$\undefined$" makes the figure fail to draw ("Unknown symbol")
     table = pd.DataFrame([{"adapter": r"costs $\undefined$ per frame", FULL: 0.5,

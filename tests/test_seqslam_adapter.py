@@ -7,12 +7,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from algorithms.sad import SAD
-from algorithms.seqslam import SeqSLAM, SeqSLAMParams
 from placebench.adapters import DistanceAdapter, Matches
-from placebench.registry import make_adapter, output_name
-from placebench.seqslam import difference_matrix, enhance_contrast, patch_normalise, reference, sequence_search
-from placebench.sequence import SequenceMatcher, SequenceParams
+from placebench.adapters.registry import make_adapter, output_name
+from placebench.adapters.seqslam import difference_matrix, enhance_contrast, patch_normalise, reference, sequence_search
+from placebench.adapters.sequence import SequenceMatcher, SequenceParams
+from placebench.algorithms.sad import SAD
+from placebench.algorithms.seqslam import SeqSLAM, SeqSLAMParams
 
 REQUIRED_VARIANTS = {
     "seqslam": {},

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from ci_helpers import skip_unless_ci
 
-from placebench.seqslam import difference_matrix, enhance_contrast, patch_normalise, sad_matrix, velocity_offsets
-from placebench.seqslam import kernels
+from placebench.adapters.seqslam import difference_matrix, enhance_contrast, patch_normalise, sad_matrix, velocity_offsets
+from placebench.adapters.seqslam import kernels
 
 REPO = Path(__file__).resolve().parents[1]
 FLAGS = ["-O3", "-ffp-contract=off", "-fno-math-errno", "-fno-strict-aliasing", "-Wno-psabi"]
@@ -30,7 +30,7 @@ def harness(tmp_path_factory) -> Path:
         skip_unless_ci("aarch64-linux-gnu-gcc or qemu-aarch64 is not installed")
     binary = tmp_path_factory.mktemp("arm") / "harness"
     subprocess.run(
-        [compiler, *FLAGS, "-static", f"-I{REPO / 'placebench' / 'seqslam'}", str(REPO / "tests" / "seqslam_arm_harness.c"), "-o", str(binary), "-lm"],
+        [compiler, *FLAGS, "-static", f"-I{REPO / 'placebench' / 'adapters' / 'seqslam'}", str(REPO / "tests" / "seqslam_arm_harness.c"), "-o", str(binary), "-lm"],
         check=True,
         capture_output=True,
     )

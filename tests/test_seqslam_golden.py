@@ -12,9 +12,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from algorithms.seqslam import SeqSLAM
-from placebench.images import read_image_folder
-from placebench.seqslam import (
+from placebench.algorithms.seqslam import SeqSLAM
+from placebench.data.images import read_image_folder
+from placebench.adapters.seqslam import (
     available_kernels,
     difference_matrix,
     enhance_contrast,
@@ -124,7 +124,7 @@ def test_nordland_crop48_shift_matches(shared_dir, golden, shift):
 def test_nordland_1788_matches_from_tiles_of_the_stages(nordland, golden):
     """The stages as the workflow runs them: features described once, compared by tiles of 500
     frames (the contrast and search halos cross tile borders), searched a column strip at a time."""
-    from placebench.tiles import match_case, plan_tiles
+    from placebench.adapters.tiles import match_case, plan_tiles
 
     db, query = nordland
     tiled = match_case(SeqSLAM(), db, query, plan=plan_tiles(len(db), len(query), size=500), views=["full"])

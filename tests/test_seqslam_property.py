@@ -9,7 +9,7 @@ import warnings
 import numpy as np
 import pytest
 
-from placebench.seqslam import (
+from placebench.adapters.seqslam import (
     available_kernels,
     combine_minima,
     difference_matrix,

@@ -9,12 +9,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from placebench import metrics
 from placebench.adapters import Matches
-from placebench.groundtruth import by_frame_sync
+from placebench.evaluation import metrics
 from placebench.pipeline import outcomes_frame
-from placebench.report import Intervals, leaderboard, paired_comparisons
-from placebench.stats import (
+from placebench.reporting.report import Intervals, leaderboard, paired_comparisons
+from placebench.truth.groundtruth import by_frame_sync
+from placebench.evaluation.stats import (
     BootstrapSettings,
     block_resamples,
     format_interval,
@@ -23,7 +23,7 @@ from placebench.stats import (
     paired_p_value,
     resampled,
 )
-from placebench.views import VIEWS
+from placebench.protocols.views import VIEWS
 
 
 def test_block_resamples_are_runs_of_consecutive_queries():
@@ -129,7 +129,7 @@ def test_intervals_are_seeded_and_shared_by_adapters():
 
 
 def test_claim_verdicts():
-    from placebench.report import check_claim
+    from placebench.reporting.report import check_claim
 
     good, bad = run(0.9, seed=1), run(0.3, seed=2)
     table, queries = tables({"good": good, "bad": bad, "twin": good})
@@ -152,8 +152,8 @@ def test_claim_verdicts():
 def test_resampled_metrics_equal_those_of_each_resample_in_drawn_order():
     # ties in score, unmatched queries and soft-only matches: every metric of every resample must be
     # exactly that of the resample taken as drawn (the order only speeds the curve's sort up)
-    from placebench.report import INTERVAL_METRICS
-    from placebench.stats import case_resamples
+    from placebench.evaluation.stats import case_resamples
+    from placebench.reporting.report import INTERVAL_METRICS
 
     rng = np.random.default_rng(5)
     m = 240

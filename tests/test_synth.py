@@ -15,8 +15,8 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 
-from placebench import synth
-from placebench.frametable import sha256_file
+from placebench.data.frametable import sha256_file
+from placebench.embedded import synth
 
 SHORT_S = 2.0  # seconds of video per condition in the generated test datasets
 

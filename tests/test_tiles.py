@@ -14,14 +14,14 @@ from tile_helpers import differing_tables, executed_outputs, make_mini_project, 
 from workflow_helpers import REPO, run_snakemake
 
 from placebench.adapters import DistanceAdapter, Matcher, Matches
+from placebench.adapters.registry import make_adapter
+from placebench.adapters.testing import synthetic_route
 from placebench.errors import InputError
-from placebench.registry import make_adapter
-from placebench.testing import synthetic_route
-from placebench.tiles import (
+from placebench.adapters.tiles import (
     FAIL_ENV, TileGrid, blocks, compute_tile, is_tiled, match_case, plan_tiles, read_case_plan, tile_files,
     write_tile, write_tile_plan,
 )
-from placebench.views import VIEWS, apply_view
+from placebench.protocols.views import VIEWS, apply_view
 
 DB = synthetic_route(23, seed=1)
 QUERY = np.clip(synthetic_route(23, seed=1)[2:21].astype(np.int16) + 9, 0, 255).astype(np.uint8)
@@ -53,7 +53,7 @@ def test_plan_lists_every_tile_row_major():
 
 
 def test_tile_plan_file_holds_the_case_sizes_and_is_checked_against_the_case(tmp_path):
-    from placebench.frametable import FrameTable, write_frame_table
+    from placebench.data.frametable import FrameTable, write_frame_table
 
     def table(n):
         return FrameTable(DB[:n], np.arange(n), np.arange(n, dtype=float), np.array(["x"] * n, dtype=object))
@@ -69,7 +69,7 @@ def test_tile_plan_file_holds_the_case_sizes_and_is_checked_against_the_case(tmp
 
 
 def test_unreadable_plan_or_case_table_is_an_input_error_naming_the_file(tmp_path):
-    from placebench.tiles import frame_count, read_tile_plan
+    from placebench.adapters.tiles import frame_count, read_tile_plan
 
     (tmp_path / "plan.json").write_text('{"n_db": 3}')
     with pytest.raises(InputError, match=re.escape(str(tmp_path / "plan.json")) + ": not a tile plan"):
@@ -122,7 +122,7 @@ def test_the_tiler_never_imports_or_names_a_builtin_adapter():
     for path in library.rglob("*.py"):
         text = path.read_text()
         assert not re.search(r"^\s*(import algorithms|from algorithms)", text, re.M), path
-    tiles = (library / "tiles.py").read_text()
+    tiles = (library / "adapters/tiles.py").read_text()
     assert not re.search(r"isinstance\([^)]*(SeqSLAM|SequenceMatcher|SAD|HOG)\b", tiles)
     assert not re.search(r"type\(adapter\)\.match|\.preprocess\b|\.inner\b", tiles)
 

@@ -9,8 +9,8 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 
+from placebench.data.tracks import frame_positions_from_track, klv, read_gopro_gps, read_gpx
 from placebench.errors import InputError
-from placebench.tracks import frame_positions_from_track, klv, read_gopro_gps, read_gpx
 
 GPX = """<?xml version="1.0" encoding="UTF-8"?>
 <gpx version="1.1" creator="test" xmlns="http://www.topografix.com/GPX/1/1">

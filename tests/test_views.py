@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from placebench.views import VIEWS, apply_view, view
+from placebench.protocols.views import VIEWS, apply_view, view
 
 
 def test_crop_geometry_matches_the_paper():
@@ -39,7 +39,7 @@ def test_unknown_view_and_too_narrow_images():
 
 # -- views declared in a benchmark definition -------------------------------------------------------
 
-from placebench.views import DEFAULT_VIEW_SETS, VIEWPOINT, misfit, parse_views, views_of_sets  # noqa: E402
+from placebench.protocols.views import DEFAULT_VIEW_SETS, VIEWPOINT, misfit, parse_views, views_of_sets  # noqa: E402
 
 
 def test_the_default_views_are_the_crop_shift_series_and_the_offset_in_todays_order():

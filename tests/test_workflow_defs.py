@@ -14,8 +14,8 @@ import pandas as pd
 from tile_helpers import MINI_BENCHMARK, executed_outputs, make_mini_project
 from workflow_helpers import snakemake
 
-from placebench.frametable import read_frame_table
-from placebench.groundtruth import read_ground_truth
+from placebench.data.frametable import read_frame_table
+from placebench.truth.groundtruth import read_ground_truth
 
 WIDE = {
     **MINI_BENCHMARK,
@@ -95,16 +95,16 @@ INTERLEAVE = '''
         required = ("traversal",)
 
         def cases(self, bench):
-            from placebench.benchmark import Case, rate_token
+            from placebench.protocols.benchmark import Case, rate_token
 
             traversal = self.spec["traversal"]
             return [Case(self.name, f"{traversal}-interleaved", self.kind, traversal, traversal,
                          rate_token(bench.frames["fps"]))]
 
         def build(self, bench, case, inputs):
-            from placebench.cases import CaseData
-            from placebench.frametable import read_frame_table
-            from placebench.groundtruth import from_pairs
+            from placebench.data.frametable import read_frame_table
+            from placebench.protocols.cases import CaseData
+            from placebench.truth.groundtruth import from_pairs
 
             table = read_frame_table(inputs["db_frames"])
             db, query = np.arange(0, len(table), 2), np.arange(1, len(table), 2)

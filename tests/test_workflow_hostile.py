@@ -158,8 +158,8 @@ def write_folder_dataset(folder: Path) -> None:
     import cv2
     import subprocess
 
-    from placebench.frames import ffmpeg_exe
-    from placebench.testing import synthetic_route
+    from placebench.adapters.testing import synthetic_route
+    from placebench.data.frames import ffmpeg_exe
 
     images = synthetic_route(24, seed=5)
     for name in ("day", "night", "broken"):

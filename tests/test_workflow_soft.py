@@ -146,7 +146,7 @@ def test_per_query_outcomes_mark_the_soft_only_matches(project):
     assert full["soft_only"].tolist() == [False] * 6 + [True] * 3 + [False] * 3
     assert full["correct"].tolist() == [True] * 6 + [False] * 6
     # what the report's intervals and paired tests resample: the same soft-aware figures
-    from placebench.metrics import summarise_outcomes
+    from placebench.evaluation.metrics import summarise_outcomes
     from placebench.pipeline import outcomes_of_frame
 
     again = summarise_outcomes(outcomes_of_frame(full))
@@ -171,7 +171,7 @@ def test_leaderboard_and_report_use_and_state_the_soft_truth(project):
 
 
 def test_cases_hold_the_soft_truth(project):
-    from placebench.groundtruth import read_ground_truth
+    from placebench.truth.groundtruth import read_ground_truth
 
     case = project / "results" / "cases" / "utm-soft" / "pair" / "database-queries"
     hard, soft = read_ground_truth(case / "gt.parquet"), read_ground_truth(case / "soft.parquet")

@@ -41,7 +41,7 @@ def project(shared_dir, tmp_path_factory):
 
 
 def test_the_ground_truth_is_the_same(project):
-    from placebench.groundtruth import read_ground_truth
+    from placebench.truth.groundtruth import read_ground_truth
 
     case = "ref-query/ref-query"  # protocol ref-query, pair ref (database) - query
     converted = read_ground_truth(project / "results" / "cases" / "corridor" / case / "gt.parquet")

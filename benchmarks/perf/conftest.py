@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from placebench.images import read_image_folder
-from placebench.seqslam import kernel_path, thread_count
+from placebench.adapters.seqslam import kernel_path, thread_count
+from placebench.data.images import read_image_folder
 
 SHARED = Path(__file__).resolve().parents[2].parent / "shared"
 #: Frames of a full Nordland season at 1 fps.

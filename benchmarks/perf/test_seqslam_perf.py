@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from algorithms.seqslam import SeqSLAM
-from placebench.seqslam import difference_matrix, enhance_contrast, patch_normalise, sequence_search
+from placebench.adapters.seqslam import difference_matrix, enhance_contrast, patch_normalise, sequence_search
+from placebench.algorithms.seqslam import SeqSLAM
 
 TARGET_END_TO_END_1788_S = 0.8
 TARGET_SAD_PAIR_BYTES_PER_S = 40e9

@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from placebench.benchmark import load_benchmark
-from placebench.site import build_site
+from placebench.protocols.benchmark import load_benchmark
+from placebench.reporting.site import build_site
 
 REPO = Path(__file__).resolve().parents[2]
 TARGET_SITE_S = 10.0

@@ -50,7 +50,7 @@ class Protocol:
                 "properties": {**COMMON_PROPERTIES, **cls.properties}, **cls.constraints}
 
     def cases(self, bench) -> list:
-        """The protocol's :class:`~placebench.benchmark.Case` objects, in order; each names its pair."""
+        """The protocol's :class:`~placebench.protocols.benchmark.Case` objects, in order; each names its pair."""
         raise NotImplementedError
 
     def check(self, bench, *, source: Path) -> None:
@@ -67,7 +67,7 @@ class Protocol:
         return {"db_frames": frames(case.db_traversal), "query_frames": frames(case.query_traversal)}
 
     def build(self, bench, case, inputs: Mapping[str, str | Path]):
-        """The case's :class:`~placebench.cases.CaseData` from the files of :meth:`inputs`."""
+        """The case's :class:`~placebench.protocols.cases.CaseData` from the files of :meth:`inputs`."""
         raise NotImplementedError
 
     def describe(self, bench) -> str:
@@ -77,8 +77,8 @@ class Protocol:
     def report_table(self, bench, metrics, *, intervals, interval_note: str):
         """(heading, text, table, percent) of the protocol's own report section; ``table`` is also
         written as ``<protocol>.parquet`` when ``percent`` is True (a table of its own figures)."""
-        from placebench.report import MAIN_METRICS, METRIC_LABELS
-        from placebench.views import FULL
+        from placebench.protocols.views import FULL
+        from placebench.reporting.report import MAIN_METRICS, METRIC_LABELS
 
         rows = metrics[(metrics["protocol"] == self.name) & (metrics["view"] == FULL)]
         columns = [c for c in ("pair", "label", *MAIN_METRICS, "extended_precision") if c in rows.columns]
@@ -97,8 +97,8 @@ def protocol_of(name: str, spec: Mapping[str, Any]) -> Protocol:
 
 def read_pair_frames(inputs: Mapping[str, str | Path]):
     """The database and query frame tables of a case's inputs, refusing an empty traversal."""
+    from placebench.data.frametable import read_frame_table
     from placebench.errors import InputError
-    from placebench.frametable import read_frame_table
 
     tables = []
     for key in ("db_frames", "query_frames"):

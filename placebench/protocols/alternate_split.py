@@ -38,7 +38,7 @@ class AlternateSplit(Protocol):
         return f"{traversal}-o{offset.numerator}of{offset.denominator}"
 
     def cases(self, bench) -> list:
-        from placebench.benchmark import Case, rate_token
+        from placebench.protocols.benchmark import Case, rate_token
 
         spec = self.spec
         return [Case(self.name, self.pair_name(spec["traversal"], Fraction(text)), self.kind, spec["traversal"],
@@ -60,7 +60,7 @@ class AlternateSplit(Protocol):
         return {"db_frames": frames(case.db_traversal), "query_frames": frames(case.query_traversal)}
 
     def build(self, bench, case, inputs):
-        from placebench.frametable import read_frame_table
+        from placebench.data.frametable import read_frame_table
 
         return split_case(case, read_frame_table(inputs["db_frames"]), source=bench.source)
 
@@ -77,8 +77,8 @@ class AlternateSplit(Protocol):
     def report_table(self, bench, metrics, *, intervals, interval_note):
         """Percentage of queries correct by Garforth and Webb's criterion (top-1 within D = 2 of the
         same k) per offset (rows adapters, columns offsets), full images."""
-        from placebench.report import per_pair_table
-        from placebench.views import FULL
+        from placebench.protocols.views import FULL
+        from placebench.reporting.report import per_pair_table
 
         offsets = {case.pair: case.offset for case in self.cases(bench)}
         table = per_pair_table(metrics, protocol=self.name, view=FULL, metric="top1_within_2",
@@ -91,9 +91,9 @@ class AlternateSplit(Protocol):
 def split_case(case, table, *, source):
     """Database = frames k*step, query = frames k*step + offset. At the native rate these are source
     frame numbers (every decoded frame is in the table); at a resampled rate, positions in the table."""
-    from placebench.benchmark import fps_of
-    from placebench.cases import CaseData, alternate_split_positions, frames_of_fraction
-    from placebench.groundtruth import by_frame_sync, from_pairs
+    from placebench.protocols.benchmark import fps_of
+    from placebench.protocols.cases import CaseData, alternate_split_positions, frames_of_fraction
+    from placebench.truth.groundtruth import by_frame_sync, from_pairs
 
     fps = fps_of(case.rate)
     rate = fps if fps is not None else table.recipe.get("source_fps")
@@ -132,7 +132,7 @@ def alternate_step(case, *, rate: float | None, source) -> int:
 def _split_by_frame_number(frame_index: np.ndarray, *, step: int, offset: int, source) -> tuple[np.ndarray, np.ndarray]:
     """Table positions of source frames k*step (database) and k*step + offset (query), for every k
     where both exist; an error if a source frame between them is missing."""
-    from placebench.cases import alternate_split_positions
+    from placebench.protocols.cases import alternate_split_positions
 
     frame_index = np.asarray(frame_index, dtype=np.int64)
     if len(frame_index) and not np.array_equal(frame_index, np.arange(frame_index[0], frame_index[0] + len(frame_index))):

@@ -31,7 +31,7 @@ class SeasonPairs(Protocol):
         return f"{db}-{query}"
 
     def cases(self, bench) -> list:
-        from placebench.benchmark import Case, rate_token
+        from placebench.protocols.benchmark import Case, rate_token
 
         rate = rate_token(bench.frames["fps"])
         return [Case(self.name, self.pair_name(db, query), self.kind, db, query, rate)
@@ -54,7 +54,7 @@ class SeasonPairs(Protocol):
                 **bench.truth.pair_inputs(bench, case, data_dir=data_dir, positions=positions)}
 
     def build(self, bench, case, inputs):
-        from placebench.cases import CaseData
+        from placebench.protocols.cases import CaseData
 
         db, query = read_pair_frames(inputs)
         db, truth, soft = bench.truth.pair_truth(bench, db, query, inputs)

@@ -22,7 +22,7 @@ class FrameSync(GroundTruthKind):
             raise InputError(source, "ground_truth of kind 'frame_sync' needs tolerance_frames")
 
     def pair_truth(self, bench, db, query, inputs):
-        from placebench.softtruth import frame_sync_hard_soft
+        from placebench.truth.softtruth import frame_sync_hard_soft
 
         _check_same_frames(db, query)
         truth = frame_sync_hard_soft(db.frame_index, query.frame_index,

@@ -36,11 +36,11 @@ class PairsFile(GroundTruthKind):
         """(hard, soft) from the file; soft from the files that store it (the VPR tutorial's GTsoft)."""
         gt_file, n_db, n_query = inputs["gt_file"], len(db), len(query)
         if self.spec.get("format") == "vpr-tutorial":
-            from placebench.readers.tutorial import read_tutorial_npz
+            from placebench.data.readers.tutorial import read_tutorial_npz
 
             truth = read_tutorial_npz(gt_file, n_db=n_db, n_query=n_query)
             return db, truth.hard, truth.soft
-        from placebench.gtfiles import read_pairs_file
+        from placebench.truth.gtfiles import read_pairs_file
 
         hard = read_pairs_file(gt_file, fmt=self.spec.get("format", "csv"), n_db=n_db, n_query=n_query,
                                out_of_range=self.spec.get("out_of_range", "refuse"))

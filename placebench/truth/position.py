@@ -35,8 +35,8 @@ class Position(GroundTruthKind):
         """With ground truth by position the database keeps only its frames that have a position: a
         match to a frame of unknown place could be neither right nor wrong, so no adapter is offered
         one (how many were left out is counted)."""
-        from placebench.gps import local_xy
-        from placebench.softtruth import position_hard_soft
+        from placebench.data.gps import local_xy
+        from placebench.truth.softtruth import position_hard_soft
 
         db_positions, query_positions = inputs["db_positions"], inputs["query_positions"]
         db_pos = pd.read_parquet(db_positions)
@@ -64,7 +64,7 @@ class Position(GroundTruthKind):
         return f"positions within {self.spec['soft_radius_m']:g} m"
 
     def loop_places(self, tables, positions):
-        from placebench.gps import local_xy
+        from placebench.data.gps import local_xy
 
         frame = pd.concat([pd.read_parquet(path) for path in positions], ignore_index=True)
         origin = first_valid(frame, source=positions[0])

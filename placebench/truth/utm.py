@@ -15,7 +15,7 @@ class UTMNames(GroundTruthKind):
     hard_key, soft_key = "radius_m", "soft_radius_m"
 
     def with_defaults(self, traversals):
-        from placebench.readers.utm import RADIUS_M
+        from placebench.data.readers.utm import RADIUS_M
 
         # UTM-named images carry no frame number: they are taken in file-name order
         return ({"radius_m": RADIUS_M, **self.spec},
@@ -32,7 +32,7 @@ class UTMNames(GroundTruthKind):
                 for side, traversal in (("db_images", case.db_traversal), ("query_images", case.query_traversal))}
 
     def pair_truth(self, bench, db, query, inputs):
-        from placebench.softtruth import position_hard_soft
+        from placebench.truth.softtruth import position_hard_soft
 
         db_xy, query_xy = _utm_xy(bench, (inputs.get("db_images"), inputs.get("query_images")), tables=(db, query))
         truth = position_hard_soft(db_xy, query_xy, radius_m=float(self.spec["radius_m"]),
@@ -49,7 +49,7 @@ class UTMNames(GroundTruthKind):
 
 def _utm_xy(bench, images, *, tables):
     """UTM (east, north) of the database and query frames, from their folders' image names."""
-    from placebench.readers.utm import utm_positions
+    from placebench.data.readers.utm import utm_positions
 
     found = []
     for folder, table, name in zip(images, tables, ("database", "query"), strict=True):

@@ -11,12 +11,12 @@ from types import SimpleNamespace
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
-from placebench.benchmark import load_benchmark, present_traversals, rate_token
-from placebench.features import describer_name, describer_spec, side_windows
-from placebench.pairmatrix import pair_matrices
+from placebench.adapters.features import describer_name, describer_spec, side_windows
+from placebench.adapters.registry import display_label, make_adapter, output_name
+from placebench.adapters.tiles import is_tiled, read_tile_plan, tile_files, view_argument
 from placebench.pipeline import dataset_available
-from placebench.registry import display_label, make_adapter, output_name
-from placebench.tiles import is_tiled, read_tile_plan, tile_files, view_argument
+from placebench.protocols.benchmark import load_benchmark, present_traversals, rate_token
+from placebench.reporting.pairmatrix import pair_matrices
 
 
 validate(config, schema="../schemas/config.schema.yaml")
@@ -131,7 +131,7 @@ def cost_runs(wildcards):
     """Per adapter of the benchmark, on the ranked protocol's cases: the benchmark files of its
     match and tile jobs, the cases' query frame tables and, for an adapter with a describe stage,
     the benchmark files of the describe jobs of the cases' traversals (each once), the folders
-    they wrote, and the first case's query features folder (placebench.costs)."""
+    they wrote, and the first case's query features folder (placebench.reporting.costs)."""
     bench = BENCHMARKS[wildcards.benchmark]
     protocol = bench.ranked_protocol()
     runs = {}

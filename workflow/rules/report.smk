@@ -54,7 +54,7 @@ rule route_map:
 
 
 # The distance matrix of each case of the ranked protocol, per algorithm with a describe stage,
-# from the features its describe jobs wrote (placebench.pairmatrix).
+# from the features its describe jobs wrote (placebench.reporting.pairmatrix).
 rule pair_matrix:
     input:
         features=pair_matrix_features,
@@ -77,7 +77,7 @@ rule pair_matrix:
         " --title {params.title:q} > {log:q} 2>&1"
 
 
-# What each adapter's runs cost, from the benchmark files of its jobs (placebench.costs). Not a
+# What each adapter's runs cost, from the benchmark files of its jobs (placebench.reporting.costs). Not a
 # result table: times depend on the machine and its load.
 
 

@@ -1,8 +1,8 @@
 # Tiles: the quadratic work of an adapter on a case, a block of database frames against a block
-# of query frames per job (placebench.tiles), compared from the features the describe jobs wrote
-# once per traversal, frame rate, column window and describer (placebench.features; seq(hog)
+# of query frames per job (placebench.adapters.tiles), compared from the features the describe jobs wrote
+# once per traversal, frame rate, column window and describer (placebench.adapters.features; seq(hog)
 # reads hog's; each case side takes its frames' rows). An adapter that declares a fit stage is
-# fitted once per benchmark on its training data (placebench.fit) before it describes.
+# fitted once per benchmark on its training data (placebench.adapters.fit) before it describes.
 # The tile plan of a case is a checkpoint: how many tiles there are is known only once the
 # case's frame tables exist.
 # The functions these rules use are in common.smk.

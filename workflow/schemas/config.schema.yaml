@@ -22,7 +22,7 @@ properties:
   reports: {type: string, default: reports}
   tiles:
     description: >
-      Tiles of the quadratic work (placebench.tiles): the distance matrix of a case is computed in
+      Tiles of the quadratic work (placebench.adapters.tiles): the distance matrix of a case is computed in
       blocks of `size` database frames by `size` query frames, each block its own job.
     type: object
     additionalProperties: false

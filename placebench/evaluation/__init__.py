@@ -1,0 +1,1 @@
+"""Evaluation: metrics, confidence intervals and paired tests, loop closure, breakdowns by condition."""
