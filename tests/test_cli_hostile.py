@@ -19,6 +19,7 @@ import pandas as pd
 import pytest
 
 from placebench.adapters.testing import synthetic_route
+from plugin_helpers import install_plugin
 
 SCRIPT = shutil.which("placebench", path=str(Path(sys.executable).parent))
 
@@ -191,13 +192,8 @@ def test_read_only_or_full_file_system_is_a_clear_error(pair, tmp_path, mount, f
 
 def test_a_broken_adapter_package_is_named_and_the_others_still_work(pair, tmp_path):
     site = tmp_path / "site"
-    (site / "brokenvpr").mkdir(parents=True)
-    (site / "brokenvpr" / "__init__.py").write_text("raise ImportError('needs a GPU library that is missing')\n")
-    dist = site / "brokenvpr-0.1.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: brokenvpr\nVersion: 0.1\n")
-    (dist / "entry_points.txt").write_text("[placebench.adapters]\nbroken = brokenvpr:Broken\n")
-    env = {"PYTHONPATH": str(site)}
+    env = install_plugin(site, "brokenvpr", "raise ImportError('needs a GPU library that is missing')\n",
+                         package=True, entry_points={"placebench.adapters": {"broken": "brokenvpr:Broken"}})
     works = run_cli("match", "sad", str(pair[0]), str(pair[1]), "-o", str(tmp_path / "m.csv"), env=env)
     assert works.returncode == 0, works.stderr
     assert "entry point 'broken' (brokenvpr:Broken) failed to load" in works.stderr
@@ -208,8 +204,7 @@ def test_a_broken_adapter_package_is_named_and_the_others_still_work(pair, tmp_p
 
 def test_an_unsafe_variant_name_is_left_out_and_named(pair, tmp_path):
     site = tmp_path / "site"
-    (site / "escaping").mkdir(parents=True)
-    (site / "escaping" / "__init__.py").write_text(textwrap.dedent("""
+    install_plugin(site, "escaping", textwrap.dedent("""
         from dataclasses import dataclass
         import numpy as np
         from placebench.adapters import DistanceAdapter
@@ -226,11 +221,8 @@ def test_an_unsafe_variant_name_is_left_out_and_named(pair, tmp_path):
 
             def distance_matrix(self, db, query):
                 return np.zeros((len(db), len(query)), np.float32)
-    """))
-    dist = site / "escaping-0.1.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: escaping\nVersion: 0.1\n")
-    (dist / "entry_points.txt").write_text("[placebench.adapters]\nescaping = escaping:Escaping\n")
+    """), package=True,
+                   entry_points={"placebench.adapters": {"escaping": "escaping:Escaping"}})
     result = run_cli("match", "../../../../escaped", str(pair[0]), str(pair[1]), "-o", str(tmp_path / "m.csv"),
                      env={"PYTHONPATH": str(site)})
     assert_refused(result, "'../../../../escaped'", "not a safe output name", code=2)

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from tile_helpers import MINI_BENCHMARK, executed_outputs, make_mini_project
 from workflow_helpers import snakemake
+from plugin_helpers import install_plugin
 
 from placebench.errors import InputError
 from placebench.adapters.features import (
@@ -171,13 +172,9 @@ COUNTING = textwrap.dedent('''
 
 
 def install_counting_adapter(site: Path, count_file: Path) -> dict[str, str]:
-    (site / "countingvpr").mkdir(parents=True)
-    (site / "countingvpr" / "__init__.py").write_text(COUNTING)
-    dist = site / "countingvpr-0.1.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: countingvpr\nVersion: 0.1\n")
-    (dist / "entry_points.txt").write_text("[placebench.adapters]\nblockmeans = countingvpr:BlockMeans\n")
-    return {"PYTHONPATH": str(site), "COUNT_FILE": str(count_file)}
+    env = install_plugin(site, "countingvpr", COUNTING, package=True,
+                         entry_points={"placebench.adapters": {"blockmeans": "countingvpr:BlockMeans"}})
+    return {**env, "COUNT_FILE": str(count_file)}
 
 
 #: Three season pairs and an alternate split: summer is the database of two pairs (and both sides

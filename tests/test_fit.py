@@ -15,6 +15,7 @@ import pytest
 import yaml
 from tile_helpers import MINI_BENCHMARK, executed_outputs, make_mini_project
 from workflow_helpers import snakemake
+from plugin_helpers import install_plugin
 
 from placebench.adapters.features import describe_frames, read_features
 from placebench.adapters.fit import fit_adapter
@@ -85,13 +86,9 @@ PCA_ADAPTER = textwrap.dedent('''
 
 
 def install_pca_adapter(site: Path, fit_count: Path | None = None) -> dict[str, str]:
-    (site / "pcavpr").mkdir(parents=True)
-    (site / "pcavpr" / "__init__.py").write_text(PCA_ADAPTER)
-    dist = site / "pcavpr-0.1.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: pcavpr\nVersion: 0.1\n")
-    (dist / "entry_points.txt").write_text("[placebench.adapters]\npcapixels = pcavpr:PCAPixels\n")
-    return {"PYTHONPATH": str(site), **({"FIT_COUNT_FILE": str(fit_count)} if fit_count else {})}
+    env = install_plugin(site, "pcavpr", PCA_ADAPTER, package=True,
+                         entry_points={"placebench.adapters": {"pcapixels": "pcavpr:PCAPixels"}})
+    return {**env, **({"FIT_COUNT_FILE": str(fit_count)} if fit_count else {})}
 
 
 @pytest.fixture

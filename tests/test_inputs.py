@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from tile_helpers import MINI_BENCHMARK, executed_outputs, make_mini_project
 from workflow_helpers import snakemake
+from plugin_helpers import install_plugin
 
 from placebench.adapters import Input
 from placebench.adapters.features import input_columns
@@ -91,13 +92,9 @@ COLOUR_ADAPTER = textwrap.dedent('''
 
 
 def install_colour_adapter(site: Path, shapes: Path) -> dict[str, str]:
-    (site / "colourvpr").mkdir(parents=True)
-    (site / "colourvpr" / "__init__.py").write_text(COLOUR_ADAPTER)
-    dist = site / "colourvpr-0.1.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: colourvpr\nVersion: 0.1\n")
-    (dist / "entry_points.txt").write_text("[placebench.adapters]\ncolourblocks = colourvpr:ColourBlocks\n")
-    return {"PYTHONPATH": str(site), "SHAPES_FILE": str(shapes)}
+    env = install_plugin(site, "colourvpr", COLOUR_ADAPTER, package=True,
+                         entry_points={"placebench.adapters": {"colourblocks": "colourvpr:ColourBlocks"}})
+    return {**env, "SHAPES_FILE": str(shapes)}
 
 
 def test_the_colour_adapter_passes_the_contract_kit_on_colour_images_of_its_size(tmp_path, monkeypatch):

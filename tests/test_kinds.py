@@ -11,6 +11,7 @@ import pytest
 
 from placebench import protocols, truth
 from placebench.kinds import KindRegistry, UnknownKindError
+from plugin_helpers import install_plugin
 
 
 def test_the_built_in_kinds_are_one_module_each():
@@ -33,11 +34,8 @@ def test_the_case_names_of_the_built_in_protocols():
 
 
 def _install(site, module: str, source: str, group: str, entry: str):
-    (site / f"{module}.py").write_text(textwrap.dedent(source))
-    dist = site / f"{module}-0.1.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {module}\nVersion: 0.1\n")
-    (dist / "entry_points.txt").write_text(f"[{group}]\n{entry}\n")
+    name, _, target = entry.partition(" = ")
+    install_plugin(site, module, textwrap.dedent(source), entry_points={group: {name: target}})
 
 
 @pytest.fixture

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 from workflow_helpers import TINY_BENCHMARK, make_project, run_snakemake
+from plugin_helpers import install_plugin
 
 ADAPTER = textwrap.dedent('''
     from dataclasses import dataclass
@@ -43,12 +44,8 @@ ADAPTER = textwrap.dedent('''
 
 
 def install_adapter(site: Path) -> None:
-    site.mkdir(parents=True)
-    (site / "wide_sad.py").write_text(ADAPTER)
-    info = site / "wide_sad-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: wide-sad\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[placebench.adapters]\nwide-sad = wide_sad:WideSAD\n")
+    install_plugin(site, "wide_sad", ADAPTER, distribution="wide-sad",
+                   entry_points={"placebench.adapters": {"wide-sad": "wide_sad:WideSAD"}})
 
 
 def test_adapter_without_crop_results_is_not_ranked(tmp_path):

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 from tile_helpers import MINI_BENCHMARK, executed_outputs, make_mini_project
 from workflow_helpers import snakemake
+from plugin_helpers import install_plugin
 
 from placebench.data.frametable import read_frame_table
 from placebench.truth.groundtruth import read_ground_truth
@@ -121,13 +122,8 @@ INTERLEAVE = '''
 
 
 def install_protocol(site: Path) -> dict[str, str]:
-    site.mkdir(parents=True)
-    (site / "interleaving.py").write_text(textwrap.dedent(INTERLEAVE))
-    dist = site / "interleaving-0.1.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: interleaving\nVersion: 0.1\n")
-    (dist / "entry_points.txt").write_text("[placebench.protocols]\ninterleave = interleaving:Interleave\n")
-    return {"PYTHONPATH": str(site)}
+    return install_plugin(site, "interleaving", textwrap.dedent(INTERLEAVE),
+                          entry_points={"placebench.protocols": {"interleave": "interleaving:Interleave"}})
 
 
 def test_a_protocol_in_one_module_and_a_view_set_in_the_definition_run_with_no_other_change(

@@ -11,6 +11,7 @@ import pytest
 import yaml
 from tile_helpers import MINI_BENCHMARK, make_mini_project
 from workflow_helpers import make_project, snakemake
+from plugin_helpers import install_plugin
 
 BROKEN = textwrap.dedent('''
     """Adapters that break the contract, each in one way."""
@@ -105,16 +106,10 @@ FAULTS = {
 
 def install_broken_adapters(site: Path) -> dict[str, str]:
     """A package of broken adapters, registered through an entry point; the environment that finds it."""
-    (site / "brokenvpr").mkdir(parents=True)
-    (site / "brokenvpr" / "__init__.py").write_text(BROKEN)
-    dist = site / "brokenvpr-0.1.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: brokenvpr\nVersion: 0.1\n")
     classes = ["NaNDistances", "NegativeInfinity", "Bytes", "Transposed", "Random", "Mutating", "TupleMatcher",
                "OutOfRange"]
-    (dist / "entry_points.txt").write_text(
-        "[placebench.adapters]\n" + "".join(f"{c.lower()} = brokenvpr:{c}\n" for c in classes))
-    return {"PYTHONPATH": str(site)}
+    return install_plugin(site, "brokenvpr", BROKEN, package=True,
+                          entry_points={"placebench.adapters": {c.lower(): f"brokenvpr:{c}" for c in classes}})
 
 
 def test_broken_adapters_fail_their_own_jobs_and_the_others_run(embedded_mini_dataset, tmp_path):
