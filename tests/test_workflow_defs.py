@@ -56,15 +56,17 @@ def test_a_128x64_benchmark_with_its_own_crop_series_runs_end_to_end(embedded_mi
 
     # each side described through the windows its views see: offset40 at 128 columns is
     # round(0.4 * 128) = 51, so the database keeps 0..76 and the query 51..127
-    features = root / "results/features/mini/seasons/summer-winter"
+    # (features per traversal: the database side is summer's, the query side winter's)
+    features = {"db": root / "results/features/mini/summer/1fps/sad",
+                "query": root / "results/features/mini/winter/1fps/sad"}
     windows = {"db": {"full": None, "x16-112": (16, 112), "x0-77": (0, 77)},
                "query": {"full": None, "x16-112": (16, 112), "x20-116": (20, 116), "x24-120": (24, 120),
                          "x51-128": (51, 128)}}
     for side, table in (("db", db), ("query", query)):
-        found = {p.stem for p in (features / side / "sad").glob("*.npy")}
+        found = {p.stem for p in features[side].glob("*.npy") if not p.name.endswith(".frames.npy")}
         assert found == set(windows[side]), side
         for window, columns in windows[side].items():
-            provenance = json.loads((features / side / "sad" / f"{window}.json").read_text())
+            provenance = json.loads((features[side] / f"{window}.json").read_text())
             pixels = table.images if columns is None else table.images[:, :, columns[0]:columns[1]]
             assert provenance["frames_sha256"] == _pixels_sha256(pixels), (side, window)
 
