@@ -405,29 +405,23 @@ def case_sides(wildcards):
     return [f"{case_dir(wildcards)}/{side}.parquet" for side in ("db", "query")]
 
 
-def traversal_sides(bench, traversal, rate):
-    """(case side's frame table, the windows its views see) of every case side that holds frames
-    of ``traversal`` at ``rate``."""
+def traversal_windows(bench, traversal, rate):
+    """The column windows the views of every case see of ``traversal`` at ``rate``, in case and
+    view order: what its describe job writes, over all of the traversal's frames (each case side
+    takes its rows by frame index, so a case that cannot be built holds back no other case)."""
     width = bench.frames["width"]
     found = []
     for case in bench.cases():
         for side, name in (("db", case.db_traversal), ("query", case.query_traversal)):
             if name == traversal and case.rate == rate:
-                folder = case_dir(SimpleNamespace(benchmark=bench.name, protocol=case.protocol, pair=case.pair))
-                found.append((f"{folder}/{side}.parquet", side_windows(side, views=bench.views_of(case.protocol), width=width)))
-    return found
-
-
-def described_sides(wildcards):
-    bench = BENCHMARKS[wildcards.benchmark]
-    return [side for side, _ in traversal_sides(bench, wildcards.traversal, wildcards.rate)]
+                found += side_windows(side, views=bench.views_of(case.protocol), width=width)
+    return list(dict.fromkeys(found))
 
 
 def describe_arguments(wildcards):
     bench = BENCHMARKS[wildcards.benchmark]
-    sides = " ".join(f"--side {shlex.quote(side)} {','.join(windows)}"
-                     for side, windows in traversal_sides(bench, wildcards.traversal, wildcards.rate))
-    return f"{sides} --columns-of {bench.frames['width']}"
+    windows = traversal_windows(bench, wildcards.traversal, wildcards.rate)
+    return f"{options([('--window', w) for w in windows])} --columns-of {bench.frames['width']}"
 
 
 def describer_of(wildcards):
@@ -458,9 +452,8 @@ def fitted_model(benchmark, describer):
 
 
 def describe_inputs(wildcards):
-    """A traversal's frames, the case sides that select them and, for an adapter that fits, its model."""
-    inputs = {"frames": input_frames(wildcards.benchmark, wildcards.traversal, wildcards.rate, describer_of(wildcards)),
-              "sides": described_sides(wildcards)}
+    """A traversal's frames and, for an adapter that fits, its model."""
+    inputs = {"frames": input_frames(wildcards.benchmark, wildcards.traversal, wildcards.rate, describer_of(wildcards))}
     if describer_fits(describer_of(wildcards)):
         inputs["model"] = fitted_model(wildcards.benchmark, wildcards.describer)
     return inputs

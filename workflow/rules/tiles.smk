@@ -46,7 +46,7 @@ rule describe:
     params:
         cli=PLACEBENCH,
         spec=describer_of,
-        sides=describe_arguments,
+        windows=describe_arguments,
         model=model_argument,
     threads: 2
     resources:
@@ -57,7 +57,7 @@ rule describe:
     benchmark:
         "logs/benchmarks/features/{benchmark}/{traversal}/{rate}/{describer}.tsv"
     shell:
-        "{params.cli} describe {params.spec:q} {input.frames:q} --out {output:q} {params.sides} {params.model}"
+        "{params.cli} describe {params.spec:q} {input.frames:q} --out {output:q} {params.windows} {params.model}"
         " > {log:q} 2>&1"
 
 
