@@ -219,12 +219,12 @@ def _tile(commands) -> None:
 
 
 def _run_tile(args) -> str:
-    from placebench.adapters.tiles import run_tile
+    from placebench.adapters.tiles import parse_view_argument, run_tile
     from placebench.protocols.views import VIEWS
 
     run_tile(args.adapter, plan=args.plan, features=tuple(args.features), frames=tuple(args.frames), width=args.width,
-             row=args.row, col=args.col, views=[_view(text) or text for text in args.view] or VIEWS, out=args.out,
-             case=args.case)
+             row=args.row, col=args.col, out=args.out, case=args.case,
+             views=[parse_view_argument(text) or text for text in args.view] or VIEWS)
     return f"{args.out} written"
 
 
@@ -252,10 +252,11 @@ def _adapter(commands) -> None:
 
 
 def _run_adapter(args) -> str:
+    from placebench.adapters.tiles import parse_view_argument
     from placebench.pipeline import run_adapter
 
     _pairs(args.view, args.out, what="view")
-    specs = [_view(text) for text in args.view]
+    specs = [parse_view_argument(text) for text in args.view]
     windows = {spec.name: spec for spec in specs if spec is not None}
     names = [spec.name if spec is not None else text for spec, text in zip(specs, args.view)]
     if windows and len(windows) != len(names):
@@ -264,21 +265,6 @@ def _run_adapter(args) -> str:
                 windows=windows or None, plan=args.plan,
                 tiles=args.tile or None, features=tuple(args.features) if args.features else None, case=args.case)
     return f"{args.adapter} on {args.case or args.query}: {len(args.view)} views written"
-
-
-def _view(text: str):
-    """The :class:`~placebench.protocols.views.View` of ``NAME:DBWINDOW:QUERYWINDOW``; None for a bare name."""
-    if ":" not in text:
-        return None
-    from placebench.adapters.features import window_columns
-    from placebench.protocols.views import View
-
-    name, _, windows = text.partition(":")
-    db, _, query = windows.partition(":")
-    try:
-        return View(name, window_columns(db), window_columns(query), None)
-    except ValueError as exc:
-        raise InputError(text, f"is not a view NAME:DBWINDOW:QUERYWINDOW ({exc})") from None
 
 
 def _pairs(keys: list[str], outputs: list, *, what: str) -> None:

@@ -280,3 +280,18 @@ def test_tables_are_byte_identical_whatever_the_tile_size(one_tile_run, tmp_path
     compared = {str(path) for path in table_files(root)}
     assert {"results/tables/mini/metrics.parquet", "results/tables/mini/curves.csv",
             "reports/mini/leaderboard.csv"} <= compared
+
+
+def test_a_view_argument_reads_back_as_its_view_and_bad_windows_are_named():
+    from placebench.adapters.tiles import parse_view_argument, view_argument
+    from placebench.protocols.views import View
+
+    # offset40 of 128 columns: round(0.4 * 128) = 51, database 0..76, query 51..127
+    offset = View("offset40", (0, 77), (51, 128), 51, offset=True)
+    assert view_argument(offset) == "offset40:x0-77:x51-128"
+    back = parse_view_argument("offset40:x0-77:x51-128")
+    assert (back.name, back.db_columns, back.query_columns) == ("offset40", (0, 77), (51, 128))
+    assert parse_view_argument("full:full:full").db_columns is None
+    assert parse_view_argument("crop48-s0") is None  # a default view, by name
+    with pytest.raises(InputError, match="crop:x9:full: is not a view"):
+        parse_view_argument("crop:x9:full")

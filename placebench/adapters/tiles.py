@@ -491,3 +491,18 @@ def view_argument(spec: View) -> str:
     from placebench.adapters.features import window_name
 
     return f"{spec.name}:{window_name(spec.db_columns)}:{window_name(spec.query_columns)}"
+
+
+def parse_view_argument(text: str) -> View | None:
+    """The :class:`View` of a :func:`view_argument` text ``NAME:DBWINDOW:QUERYWINDOW``; None for a
+    bare name (a default view's); an :class:`InputError` naming ``text`` for bad windows."""
+    from placebench.adapters.features import window_columns
+
+    if ":" not in text:
+        return None
+    name, _, windows = text.partition(":")
+    db, _, query = windows.partition(":")
+    try:
+        return View(name, window_columns(db), window_columns(query), None)
+    except ValueError as exc:
+        raise InputError(text, f"is not a view NAME:DBWINDOW:QUERYWINDOW ({exc})") from None
