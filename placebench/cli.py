@@ -190,16 +190,23 @@ def add_describe_parser(commands) -> None:
                                "of another width are cut at the same places, scaled")
     describe.add_argument("--model", type=Path, metavar="MODEL_DIR",
                           help="the model the adapter's fit job wrote (for an adapter that declares a fit stage)")
+    describe.add_argument("--select", metavar="BY:STEP:RESIDUES",
+                          help="describe each --window over these frames only: the rows whose frame index (by=frame) "
+                               "or position (by=position) modulo STEP is one of the comma-separated RESIDUES")
 
 
 def run_describe(args: argparse.Namespace) -> int:
-    from placebench.adapters.features import describe_frames
+    from placebench.adapters.features import FrameSelection, describe_frames
 
     sides = [(Path(side), [w for w in windows.split(",") if w]) for side, windows in args.side]
     if not args.window and not sides:
         raise CommandError("give at least one --window or --side")
+    try:
+        select = None if args.select is None else FrameSelection.parse(args.select)
+    except ValueError as exc:
+        raise CommandError(f"--select: {exc}") from None
     describe_frames(args.adapter, args.frames, out=args.out, windows=args.window, sides=sides, model=args.model,
-                    columns_of=args.columns_of)
+                    columns_of=args.columns_of, select=select)
     print(f"{PROG} describe: features of {args.frames} written to {args.out}")
     return 0
 

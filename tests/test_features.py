@@ -233,3 +233,41 @@ def test_the_describe_command_writes_every_window_of_a_side_from_one_read(tmp_pa
     np.testing.assert_array_equal(np.load(out / "x26-64.npy"), sad.describe(np.ascontiguousarray(IMAGES[2:, :, 26:])))
     nothing = subprocess.run(command[:-3], capture_output=True, text=True)
     assert nothing.returncode == 2 and "give at least one --window or --side" in nothing.stderr
+
+
+def test_a_frame_selection_keeps_the_rows_whose_number_has_a_chosen_residue(tmp_path):
+    from placebench.adapters.features import FrameSelection, union_selection
+
+    # frames 100..111, step 5, residues 0 and 2: frame numbers 100, 102, 105, 107, 110 (positions 0, 2, 5, 7, 10)
+    by_frame = FrameSelection(5, (0, 2), "frame")
+    assert by_frame.positions(np.arange(100, 112)).tolist() == [0, 2, 5, 7, 10]
+    # by position the numbers are 0..11 whatever the frame indices: positions 0, 2, 5, 7, 10 too; from 101 by frame: 101 -> 1
+    assert FrameSelection(5, (0, 2), "position").positions(np.arange(101, 113)).tolist() == [0, 2, 5, 7, 10]
+    assert by_frame.positions(np.arange(101, 113)).tolist() == [1, 4, 6, 9, 11]
+    assert FrameSelection.parse(by_frame.argument()) == by_frame and by_frame.argument() == "frame:5:0,2"
+    for bad in ("frame:5:", "frame:5:5", "time:5:0", "frame:5:2,0"):
+        with pytest.raises(ValueError, match="not a frame selection"):
+            FrameSelection.parse(bad)
+    assert union_selection([by_frame, FrameSelection(5, (3,), "frame")]) == FrameSelection(5, (0, 2, 3), "frame")
+    assert union_selection([by_frame, None]) is None
+    assert union_selection([by_frame, FrameSelection(6, (0,), "frame")]) is None
+
+    frames = write_table(tmp_path / "t.parquet", IMAGES, frame_index=np.arange(20, 29))
+    describe_frames("sad", frames, out=tmp_path / "f", windows=["full"], select=FrameSelection(4, (0, 1), "frame"))
+    # frames 20..28 with residue 0 or 1 modulo 4: 20, 21, 24, 25, 28 (positions 0, 1, 4, 5, 8)
+    index = np.load(tmp_path / "f" / "full.frames.npy")
+    assert index.tolist() == [20, 21, 24, 25, 28]
+    np.testing.assert_array_equal(np.load(tmp_path / "f" / "full.npy"), make_adapter("sad").describe(IMAGES[[0, 1, 4, 5, 8]]))
+    assert json.loads((tmp_path / "f" / "full.json").read_text())["select"] == "frame:4:0,1"
+
+
+def test_the_alternate_split_names_the_frames_it_uses():
+    from placebench.adapters.features import FrameSelection
+    from placebench.protocols.benchmark import load_benchmark
+
+    bench = load_benchmark(Path(__file__).parents[1] / "benchmarks" / "embedded.yaml")
+    seen = {case.pair: bench.protocol(case.protocol).frames_seen(bench, case) for case in bench.cases()}
+    # a 90-frame step at the native rate: offset 1/6 is 15 frames, 5/6 is 75
+    assert seen["summer-o1of6"] == FrameSelection(90, (0, 15), "frame")
+    assert seen["summer-o5of6"] == FrameSelection(90, (0, 75), "frame")
+    assert seen["summer-winter"] is None

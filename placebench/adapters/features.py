@@ -56,6 +56,51 @@ def window_columns(name: str) -> tuple[int, int] | None:
     return int(found["left"]), int(found["right"])
 
 
+@dataclass(frozen=True)
+class FrameSelection:
+    """The frames of a traversal that its cases use, when not all: the rows whose number, taken
+    modulo ``step``, is one of ``residues``; the number is the row's ``frame_index`` (``by="frame"``,
+    source frame numbers at a video's native rate) or its position in the table (``by="position"``).
+    A protocol that uses a few frames of a long traversal (the alternate-frame split) names them so."""
+
+    step: int
+    residues: tuple[int, ...]
+    by: str = "frame"
+
+    def __post_init__(self) -> None:
+        if self.by not in ("frame", "position") or self.step < 1 or not self.residues or any(
+                not 0 <= r < self.step for r in self.residues) or list(self.residues) != sorted(set(self.residues)):
+            raise ValueError(f"not a frame selection: {self}")
+
+    def argument(self) -> str:
+        """The describe stage's ``--select`` text: ``<by>:<step>:<r1>,<r2>,...``."""
+        return f"{self.by}:{self.step}:{','.join(map(str, self.residues))}"
+
+    @classmethod
+    def parse(cls, text: str) -> "FrameSelection":
+        """Inverse of :meth:`argument`; ``ValueError`` for any other text."""
+        found = re.fullmatch(r"(frame|position):(\d+):(\d+(?:,\d+)*)", text)
+        if not found:
+            raise ValueError(f"not a frame selection: {text!r} (expected frame|position:STEP:R1,R2,...)")
+        return cls(int(found[2]), tuple(int(r) for r in found[3].split(",")), found[1])
+
+    def positions(self, frame_index: np.ndarray) -> np.ndarray:
+        """Positions of the selected rows of a table whose frame indices are ``frame_index``."""
+        numbers = np.asarray(frame_index, np.int64) if self.by == "frame" else np.arange(len(frame_index))
+        return np.flatnonzero(np.isin(numbers % self.step, self.residues))
+
+
+def union_selection(selections: Sequence[FrameSelection | None]) -> FrameSelection | None:
+    """One selection holding every frame of ``selections``: None (every frame) if any is None or
+    they differ in step or numbering, else their residues together."""
+    if not selections or any(s is None for s in selections):
+        return None
+    if len({(s.step, s.by) for s in selections}) > 1:
+        return None
+    first = selections[0]
+    return FrameSelection(first.step, tuple(sorted({r for s in selections for r in s.residues})), first.by)
+
+
 def input_columns(columns: tuple[int, int] | None, *, width: int, input_width: int) -> tuple[int, int] | None:
     """Columns ``L .. R-1`` of frames ``width`` wide, in frames of the same images ``input_width``
     wide (an adapter's declared input): each edge scaled and rounded to the nearest column."""
@@ -153,11 +198,11 @@ def positions_of(index: np.ndarray, wanted: np.ndarray, *, source: str | Path, t
 
 def describe_frames(describer: str, frames: str | Path, *, out: str | Path, windows: Sequence[str] = (),
                     sides: Sequence[tuple[str | Path, Sequence[str]]] = (), model: str | Path | None = None,
-                    columns_of: int | None = None) -> None:
+                    columns_of: int | None = None, select: FrameSelection | None = None) -> None:
     """Describe the frames of a traversal's frame table through column windows and write each
     window's features, frame indices and provenance into the folder ``out`` (the describe job).
 
-    Each of ``windows`` is described over every frame; each ``(side, side windows)`` of ``sides``
+    Each of ``windows`` is described over every frame (over the frames ``select`` names, if given); each ``(side, side windows)`` of ``sides``
     names a case side's frame table (a selection of ``frames``' rows) and the windows it sees:
     a window is described over the frames of the sides that see it, in ``frames``' order. An
     adapter that must be fitted needs ``model``, the folder its fit job wrote (:mod:`placebench.adapters.fit`).
@@ -186,7 +231,8 @@ def describe_frames(describer: str, frames: str | Path, *, out: str | Path, wind
     index = table.frame_index
     if len(np.unique(index)) != len(index):
         raise InputError(frames, "holds the same frame index twice: a case side could not say which frame it holds")
-    chosen: dict[str, np.ndarray | None] = dict.fromkeys(windows)  # None: every frame
+    selected = None if select is None else select.positions(index)
+    chosen: dict[str, np.ndarray | None] = dict.fromkeys(windows, selected)  # None: every frame
     for side, seen in sides:
         positions = positions_of(index, frame_indices(side), source=side, target=frames)
         for window in seen:
@@ -213,6 +259,7 @@ def describe_frames(describer: str, frames: str | Path, *, out: str | Path, wind
         scaled = {"input_columns": list(columns)} if columns is not None and width != table.width else {}
         _write_features(adapter, describer, images, index=index[positions],
                         provenance={**provenance, "frames": str(frames), "window": window, **scaled,
+                                    **({"select": select.argument()} if select is not None and window in windows else {}),
                                     "sides": [str(side) for side, seen in sides if window in seen]},
                         out=feature_file(out, window=window))
 

@@ -66,6 +66,12 @@ class Protocol:
         (``frames(t)``: traversal ``t``'s frame table at the case's rate) and whatever else it needs."""
         return {"db_frames": frames(case.db_traversal), "query_frames": frames(case.query_traversal)}
 
+    def frames_seen(self, bench, case):
+        """The frames of the case's traversals it uses, as a
+        :class:`~placebench.adapters.features.FrameSelection`, or None for every frame (the default):
+        a traversal is described only over the frames its cases use."""
+        return None
+
     def build(self, bench, case, inputs: Mapping[str, str | Path]):
         """The case's :class:`~placebench.protocols.cases.CaseData` from the files of :meth:`inputs`."""
         raise NotImplementedError

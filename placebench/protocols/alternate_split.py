@@ -59,6 +59,21 @@ class AlternateSplit(Protocol):
     def inputs(self, bench, case, *, data_dir, frames, positions):
         return {"db_frames": frames(case.db_traversal), "query_frames": frames(case.query_traversal)}
 
+    def frames_seen(self, bench, case):
+        """Frames k*step and k*step + offset: by source frame number at the native rate, by
+        position at a resampled one; None (every frame) where the step is given in seconds at the
+        native rate, whose frame rate is known only from the video."""
+        from placebench.adapters.features import FrameSelection
+        from placebench.protocols.benchmark import fps_of
+        from placebench.protocols.cases import frames_of_fraction
+
+        fps = fps_of(case.rate)
+        if case.step_frames is None and fps is None:
+            return None
+        step = alternate_step(case, rate=fps, source=bench.source)
+        offset = frames_of_fraction(step, case.offset, source=bench.source)
+        return FrameSelection(step, tuple(sorted({0, offset % step})), "frame" if fps is None else "position")
+
     def build(self, bench, case, inputs):
         from placebench.data.frametable import read_frame_table
 

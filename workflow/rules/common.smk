@@ -11,7 +11,7 @@ from types import SimpleNamespace
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
-from placebench.adapters.features import describer_name, describer_spec, side_windows
+from placebench.adapters.features import describer_name, describer_spec, side_windows, union_selection
 from placebench.adapters.registry import display_label, make_adapter, output_name
 from placebench.adapters.tiles import is_tiled, read_tile_plan, tile_files, view_argument
 from placebench.pipeline import dataset_available
@@ -418,10 +418,19 @@ def traversal_windows(bench, traversal, rate):
     return list(dict.fromkeys(found))
 
 
+def traversal_selection(bench, traversal, rate):
+    """The frames of ``traversal`` at ``rate`` that its cases use (None: every frame), from the
+    protocols alone (placebench.adapters.features.FrameSelection)."""
+    return union_selection([bench.protocol(case.protocol).frames_seen(bench, case) for case in bench.cases()
+                            if traversal in (case.db_traversal, case.query_traversal) and case.rate == rate])
+
+
 def describe_arguments(wildcards):
     bench = BENCHMARKS[wildcards.benchmark]
     windows = traversal_windows(bench, wildcards.traversal, wildcards.rate)
-    return f"{options([('--window', w) for w in windows])} --columns-of {bench.frames['width']}"
+    select = traversal_selection(bench, wildcards.traversal, wildcards.rate)
+    chosen = [] if select is None else [("--select", select.argument())]
+    return f"{options([('--window', w) for w in windows] + chosen)} --columns-of {bench.frames['width']}"
 
 
 def describer_of(wildcards):
