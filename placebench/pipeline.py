@@ -58,6 +58,8 @@ def extract_traversal(bench: Benchmark, traversal: str, rate: str, *, data_dir: 
     spec = bench.traversals[traversal]
     wanted = DEFAULT_INPUT if input is None else Input.from_name(input)
     size = wanted.size((bench.frames["width"], bench.frames["height"]))
+    if wanted.source_widths is not None:
+        size = wanted.source_size(source_size(spec, data_dir=data_dir))
     colour = {"colour": True} if wanted.colour else {}
     if "video" in spec:
         from placebench.data.frames import extract_frames
@@ -69,6 +71,23 @@ def extract_traversal(bench: Benchmark, traversal: str, rate: str, *, data_dir: 
         table = read_image_folder(Path(data_dir) / spec["images"], size=size, order=spec.get("order", "number"),
                                   **colour)
     write_frame_table(table, out)
+
+
+def source_size(spec: dict, *, data_dir: str | Path) -> tuple[int, int]:
+    """(width, height) of a traversal's source: its video's decoded frames, or its folder's first image."""
+    if "video" in spec:
+        from placebench.data.frames import probe_video
+
+        info = probe_video(Path(data_dir) / spec["video"])
+        return info.width, info.height
+    from placebench.data.images import decode_grey, image_files
+
+    first = image_files(Path(data_dir) / spec["images"], order=spec.get("order", "number"))[0]
+    try:
+        height, width = decode_grey(first.read_bytes(), first).shape
+    except OSError as exc:
+        raise InputError(first, f"cannot be read ({exc.strerror or exc})") from exc
+    return width, height
 
 
 def video_clock(traversal: str, spec: dict, *, card: str | Path | None) -> float:

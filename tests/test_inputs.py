@@ -34,6 +34,55 @@ def test_an_input_is_named_by_its_size_and_colour_and_the_benchmarks_frames_have
         Input(width=128)
 
 
+def test_a_source_resolution_input_keeps_the_aspect_and_clamps_the_width():
+    declared = Input(source_widths=(320, 640))
+    assert declared.name((64, 32)) == "src320-640-grey"
+    assert Input.from_name("src224-224-rgb") == Input(colour=True, source_widths=(224, 224))
+    # by hand: 960x540 -> 640 wide, 540 * 640 / 960 = 360; 640x360 stays; 64x32 -> 320 wide, 160 high;
+    # 848x480 -> 640 wide, 480 * 640 / 848 = 362.26 -> 362
+    assert declared.source_size((960, 540)) == (640, 360)
+    assert declared.source_size((640, 360)) == (640, 360)
+    assert declared.source_size((64, 32)) == (320, 160)
+    assert declared.source_size((848, 480)) == (640, 362)
+    assert declared.source_size((500, 300)) == (500, 300)
+    # before the source is read, the smallest the input can be, at the frames' aspect
+    assert declared.size((64, 32)) == (320, 160)
+    for bad in ({"source_widths": (640, 320)}, {"source_widths": (0, 10)}, {"width": 5, "height": 5, "source_widths": (5, 5)}):
+        with pytest.raises(ValueError, match="source_widths"):
+            Input(**bad)
+    with pytest.raises(ValueError, match="not an input name"):
+        Input.from_name("src640-320-grey")
+
+
+def test_a_source_resolution_input_of_an_image_folder_is_extracted_at_its_own_aspect(tmp_path):
+    import cv2
+
+    from placebench.pipeline import extract_traversal
+    from placebench.protocols.benchmark import load_benchmark
+
+    folder = tmp_path / "data" / "walk"
+    folder.mkdir(parents=True)
+    rng = np.random.default_rng(2)
+    for i in range(3):
+        cv2.imwrite(str(folder / f"Image{i:03d}.png"), rng.integers(0, 256, (90, 200, 3), dtype=np.uint8))
+    definition = tmp_path / "walk.yaml"
+    definition.write_text(textwrap.dedent("""
+        name: walk
+        title: A walk
+        dataset: walk
+        traversals: {a: {images: walk}, b: {images: walk}}
+        ground_truth: {kind: frame_sync, tolerance_frames: 0}
+        protocols: {p: {kind: season_pairs, pairs: [[a, b]], ranked: true}}
+        adapters: [sad]
+    """))
+    bench = load_benchmark(definition)
+    extract_traversal(bench, "a", "all", data_dir=tmp_path / "data", out=tmp_path / "a.parquet", input="src320-640-rgb")
+    table = read_frame_table(tmp_path / "a.parquet")
+    # 200x90 is upsampled to the smallest width, 320, and 90 * 320 / 200 = 144 rows; the recipe says so
+    assert table.images.shape == (3, 144, 320, 3)
+    assert table.recipe["original_size"] == [200, 90] and table.recipe["resize"]["to"] == [320, 144]
+
+
 def test_windows_are_cut_at_the_same_places_of_a_wider_input():
     # crop48-s4 keeps database columns 8..55 and query columns 12..59 of 64: of 128, 16..111 and 24..119
     assert input_columns((8, 56), width=64, input_width=128) == (16, 112)

@@ -45,36 +45,64 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class Input:
-    """The images an adapter describes: ``width`` x ``height`` pixels (None: the benchmark's frame
-    size) in grey, or in colour (RGB, a last axis of 3). The default is the benchmark's frames."""
+    """The images an adapter describes, in grey or in colour (RGB, a last axis of 3): ``width`` x
+    ``height`` pixels, or the benchmark's frame size (neither given, the default), or, with
+    ``source_widths = (min, max)``, each traversal's own source resolution (the video's or the image
+    folder's) scaled, keeping its aspect ratio, to a width within ``min .. max`` (larger sources
+    are scaled down, smaller ones up: a thumbnail dataset is upsampled, and its frame tables say so)."""
 
     width: int | None = None
     height: int | None = None
     colour: bool = False
+    source_widths: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
         if (self.width is None) != (self.height is None) or any(
                 v is not None and (not isinstance(v, int) or v < 1) for v in (self.width, self.height)):
             raise ValueError(f"an input gives both width and height as positive integers, or neither: {self}")
+        if self.source_widths is not None:
+            low, high = self.source_widths
+            if self.width is not None or not (isinstance(low, int) and isinstance(high, int) and 1 <= low <= high):
+                raise ValueError(f"source_widths is (min, max) with 1 <= min <= max, without width and height: {self}")
 
     def size(self, frames: tuple[int, int]) -> tuple[int, int]:
-        """(width, height) of this input for a benchmark whose frames are ``frames`` (width, height)."""
+        """(width, height) of this input for a benchmark whose frames are ``frames`` (width, height);
+        for a source-resolution input, the smallest it can be, at the frames' aspect ratio (the
+        source's own aspect is known only from its files: :meth:`source_size`)."""
+        if self.source_widths is not None:
+            low = self.source_widths[0]
+            return low, max(1, int(round(low * frames[1] / frames[0])))
         return (self.width, self.height) if self.width is not None else tuple(frames)
 
+    def source_size(self, source: tuple[int, int]) -> tuple[int, int]:
+        """(width, height) of a source-resolution input for a source of ``source`` (width, height):
+        the width clamped to ``source_widths``, the height by the source's aspect ratio (rounded)."""
+        low, high = self.source_widths
+        width = min(max(source[0], low), high)
+        return width, max(1, int(round(source[1] * width / source[0])))
+
     def name(self, frames: tuple[int, int]) -> str | None:
-        """The input's file-name token (``128x64-rgb``), None where it is the benchmark's own frames."""
+        """The input's file-name token (``128x64-rgb``, ``src320-640-grey``), None where it is the
+        benchmark's own frames."""
+        tone = "rgb" if self.colour else "grey"
+        if self.source_widths is not None:
+            return f"src{self.source_widths[0]}-{self.source_widths[1]}-{tone}"
         width, height = self.size(frames)
         if (width, height) == tuple(frames) and not self.colour:
             return None
-        return f"{width}x{height}-{'rgb' if self.colour else 'grey'}"
+        return f"{width}x{height}-{tone}"
 
     @classmethod
     def from_name(cls, name: str) -> "Input":
-        """Inverse of :meth:`name`; ``ValueError`` for a name that is not ``<W>x<H>-rgb|grey``."""
+        """Inverse of :meth:`name`; ``ValueError`` for a name that is not ``<W>x<H>-rgb|grey`` or
+        ``src<min>-<max>-rgb|grey``."""
         found = re.fullmatch(r"(\d+)x(\d+)-(rgb|grey)", name)
-        if not found:
-            raise ValueError(f"not an input name: {name!r} (expected <width>x<height>-rgb or -grey)")
-        return cls(int(found[1]), int(found[2]), found[3] == "rgb")
+        if found:
+            return cls(int(found[1]), int(found[2]), found[3] == "rgb")
+        found = re.fullmatch(r"src(\d+)-(\d+)-(rgb|grey)", name)
+        if found and int(found[1]) <= int(found[2]):
+            return cls(colour=found[3] == "rgb", source_widths=(int(found[1]), int(found[2])))
+        raise ValueError(f"not an input name: {name!r} (expected <width>x<height>-rgb|grey or src<min>-<max>-rgb|grey)")
 
 
 #: The benchmark's frames, grey: what every adapter sees unless it declares otherwise.

@@ -197,11 +197,16 @@ def check_matches(adapter: Matcher, db: np.ndarray, query: np.ndarray) -> Matche
 
 def input_sizes(cls: type[Matcher]) -> tuple[tuple[int, int], tuple[int, int]]:
     """The (height, width) of the contract's two image sets for ``cls``: :data:`SIZES`, or for an
-    adapter that declares its input size, that size and a crop of three quarters of its width."""
+    adapter that declares its input size, that size and a crop of three quarters of its width (for
+    a source-resolution input, its smallest width at a camera's 16:9)."""
     declared = cls.input
-    if declared.width is None:
+    if declared.source_widths is not None:
+        width, height = declared.size((16, 9))
+    elif declared.width is None:
         return SIZES
-    return (declared.height, declared.width), (declared.height, declared.width * 3 // 4)
+    else:
+        width, height = declared.width, declared.height
+    return (height, width), (height, width * 3 // 4)
 
 
 def contract_image_sets(*, n_db: int = 40, n_query: int = 33,

@@ -30,7 +30,7 @@ rule frames_input:
     output:
         "results/frames/{benchmark}/{traversal}/{rate}-{input}.parquet",
     wildcard_constraints:
-        input=r"\d+x\d+-(rgb|grey)",
+        input=r"(\d+x\d+|src\d+-\d+)-(rgb|grey)",
     params:
         cli=PLACEBENCH,
         benchmark=benchmark_arguments,
