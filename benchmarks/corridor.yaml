@@ -8,6 +8,8 @@ dataset: corridor
 traversals:
   ref: {images: ref}
   query: {images: query}
+# what the adapters that learn learn from: the reference traversal (the database, never a query)
+training: {name: ref, traversals: [ref]}
 ground_truth: {kind: pairs, file: ground_truth_new.npy, format: corridor-npy}
 protocols:
   ref-query:

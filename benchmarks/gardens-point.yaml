@@ -11,6 +11,8 @@ traversals:
   day_right: {images: day_right}
   night_right: {images: night_right}
 ground_truth: {kind: frame_sync, tolerance_frames: 2}
+# what the adapters that learn learn from: the walk by day on the left side, a database only (never a query)
+training: {name: day-left, traversals: [day_left]}
 protocols:
   day-night:
     kind: season_pairs

@@ -13,6 +13,8 @@ traversals:
   fall: {images: fall, optional: true}
   winter: {images: winter}
 frames: {fps: 1, width: 64, height: 32}
+# what the adapters that learn learn from: summer, the database of every pair here (never a query)
+training: {name: summer, traversals: [summer]}
 # The every-10th-frame subset steps 10 frame indices per position: the paper's +-1 frame is +-1 position.
 ground_truth: {kind: frame_sync, tolerance_frames: 10}
 protocols:

@@ -1432,12 +1432,27 @@ def recommended_radius_m(traversals: list[Traversal]) -> float:
     return float(5.0 * math.ceil((widest / 2.0 + 3.0 * math.sqrt(2.0) * GPS_SIGMA_M) / 5.0))
 
 
-def _write_condition(condition: str, *, seed: int, duration_s: float | None, out_dir: Path) -> tuple[int, pd.DataFrame]:
-    """Render one condition's video and GPS log into ``out_dir``: (frames written, the log)."""
-    traversal = render_traversal(condition, seed=seed, duration_s=duration_s)
-    frames = write_video(traversal, out_dir / f"{condition}.mp4")
+#: The training traversal: another world (the seed plus one), so other places, on a shorter route
+#: in summer; no case uses it, and adapters that learn (vocabularies, codebooks, clusters) learn
+#: from it (the embedded benchmark's ``training``).
+TRAINING = "training"
+TRAINING_CONDITION = "summer"
+TRAINING_ROUTE_M = 1500.0
+
+
+def _traversal_named(name: str, *, seed: int, duration_s: float | None) -> Traversal:
+    if name == TRAINING:
+        return render_traversal(TRAINING_CONDITION, seed=seed + 1, duration_s=duration_s,
+                                route_length_m=TRAINING_ROUTE_M)
+    return render_traversal(name, seed=seed, duration_s=duration_s)
+
+
+def _write_condition(name: str, *, seed: int, duration_s: float | None, out_dir: Path) -> tuple[int, pd.DataFrame]:
+    """Render one traversal's video and GPS log into ``out_dir``: (frames written, the log)."""
+    traversal = _traversal_named(name, seed=seed, duration_s=duration_s)
+    frames = write_video(traversal, out_dir / f"{name}.mp4")
     log = gps_log(traversal)
-    write_text(gps_csv_text(log), out_dir / f"{condition}.gps.csv")
+    write_text(gps_csv_text(log), out_dir / f"{name}.gps.csv")
     return frames, log
 
 
@@ -1446,7 +1461,8 @@ def generate_embedded_dataset(out_dir: str | Path, *, seed: int = DEFAULT_SEED,
     """Write the embedded dataset to ``out_dir``; return its card (also ``dataset.json``).
 
     For each condition: ``{condition}.mp4`` (H.264, 25 fps, 320x180) and
-    ``{condition}.gps.csv`` (NRK format, 1 Hz). ``dataset.json`` is written last; every file is
+    ``{condition}.gps.csv`` (NRK format, 1 Hz); the same for the training traversal
+    (:data:`TRAINING`, another world). ``dataset.json`` is written last; every file is
     written atomically, so an interrupted run leaves no partial file. ``duration_s`` shortens
     every traversal to its first seconds (for quick tests); by default each runs the full route.
     ``workers`` processes render the conditions side by side; each condition's files are the same
@@ -1455,13 +1471,14 @@ def generate_embedded_dataset(out_dir: str | Path, *, seed: int = DEFAULT_SEED,
     out_dir = Path(out_dir)
     card_path = out_dir / "dataset.json"
     card_path.unlink(missing_ok=True)  # until the new card is written, the folder is not a dataset
-    traversals = [render_traversal(condition, seed=seed, duration_s=duration_s) for condition in CONDITIONS]
+    names = (*CONDITIONS, TRAINING)
+    traversals = [_traversal_named(name, seed=seed, duration_s=duration_s) for name in names]
     write = functools.partial(_write_condition, seed=seed, duration_s=duration_s, out_dir=out_dir)
     if workers > 1:
-        with ProcessPoolExecutor(max_workers=min(workers, len(CONDITIONS))) as pool:
-            written = dict(zip(CONDITIONS, pool.map(write, CONDITIONS)))
+        with ProcessPoolExecutor(max_workers=min(workers, len(names))) as pool:
+            written = dict(zip(names, pool.map(write, names)))
     else:
-        written = {condition: write(condition) for condition in CONDITIONS}
+        written = {name: write(name) for name in names}
     route = traversals[0].world.route
     card: dict[str, Any] = {
         "name": "placebench-embedded",
@@ -1483,14 +1500,15 @@ def generate_embedded_dataset(out_dir: str | Path, *, seed: int = DEFAULT_SEED,
             "station_m": route.station_m,
             "tunnel_m": list(route.tunnel_m),
         },
-        "ground_truth_radius_m": recommended_radius_m(traversals),
+        "ground_truth_radius_m": recommended_radius_m(traversals[:len(CONDITIONS)]),
+        "training": {"traversal": TRAINING, "condition": TRAINING_CONDITION, "world_seed": seed + 1,
+                     "route_length_m": TRAINING_ROUTE_M},
         "gps_format": {"tid": "HHMMSScc", "lat": "1e-5 degree", "lon": "1e-5 degree", "speed": "0.01 knot",
                        "course": "0.01 degree from north", "alt": "cm"},
         "traversals": {},
         "sha256": {},
     }
-    for traversal in traversals:
-        name = traversal.condition
+    for name, traversal in zip(names, traversals):
         frames, log = written[name]
         clock = pd.Series(log["tid"]).map(_tid_seconds).to_numpy()
         gaps = np.diff(clock)

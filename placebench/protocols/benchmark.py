@@ -203,7 +203,9 @@ def present_traversals(bench: Benchmark, data_dir: str | Path) -> tuple[Benchmar
         spec = bench.protocol(name).without(set(absent))
         if spec is not None:
             protocols[name] = spec
-    return dataclasses.replace(bench, traversals=traversals, protocols=protocols), absent
+    present = dataclasses.replace(bench, traversals=traversals, protocols=protocols)
+    _check_training(present, optional_cases=True)
+    return present, absent
 
 
 #: The rate token (and ``fps`` value) of every source frame, at the video's own rate.
@@ -284,9 +286,10 @@ def _training(spec: dict | None, *, fps) -> dict | None:
             "rate": rate_token(spec.get("fps", fps))}
 
 
-def _check_training(bench: Benchmark) -> None:
+def _check_training(bench: Benchmark, *, optional_cases: bool = False) -> None:
     """Training traversals exist and are never a traversal a case queries; an adapter that fits
-    has training data."""
+    has training data. Cases of optional traversals are checked with ``optional_cases`` only: when
+    the traversals present are known (:func:`present_traversals`)."""
     from placebench.adapters.registry import inner_spec
 
     path, training = bench.source, bench.training
@@ -305,7 +308,9 @@ def _check_training(bench: Benchmark) -> None:
         if traversal not in bench.traversals:
             raise InputError(path, f"training names unknown traversal {traversal!r}; defined: "
                                    f"{', '.join(bench.traversals)}")
-        queried = [f"{case.protocol}/{case.pair}" for case in bench.cases() if case.query_traversal == traversal]
+        optional = {name for name, spec in bench.traversals.items() if spec.get("optional") and not optional_cases}
+        queried = [f"{case.protocol}/{case.pair}" for case in bench.cases() if case.query_traversal == traversal
+                   and not {case.db_traversal, case.query_traversal} & optional]
         if queried:
             raise InputError(path, f"training traversal {traversal!r} is the query traversal of case(s) "
                                    f"{', '.join(queried)}: an adapter must never learn from the queries it is "

@@ -4,8 +4,8 @@
 rule embedded_dataset:
     output:
         card=f"{EMBEDDED_DIR}/dataset.json",
-        files=multiext(f"{EMBEDDED_DIR}/", "summer.mp4", "winter.mp4", "dusk.mp4",
-                       "summer.gps.csv", "winter.gps.csv", "dusk.gps.csv"),
+        files=multiext(f"{EMBEDDED_DIR}/", "summer.mp4", "winter.mp4", "dusk.mp4", "training.mp4",
+                       "summer.gps.csv", "winter.gps.csv", "dusk.gps.csv", "training.gps.csv"),
     params:
         cli=PLACEBENCH,
         folder=embedded_folder,
