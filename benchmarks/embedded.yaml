@@ -12,7 +12,7 @@ traversals:
   winter: {video: winter.mp4, gps: winter.gps.csv, gps_clock_card: dataset.json}
   dusk: {video: dusk.mp4, gps: dusk.gps.csv, gps_clock_card: dataset.json}
   # another world of the generator (seed + 1: other places), 1.5 km in summer; no case uses it
-  training: {video: training.mp4, gps: training.gps.csv, gps_clock_card: dataset.json}
+  training: {video: training.mp4, gps: training.gps.csv, gps_clock_card: training.json}
 frames: {fps: 1, width: 64, height: 32}
 # what the adapters that learn (BoW's vocabulary, VLAD's codebook, NetVLAD's clusters and PCA) learn from
 training: {name: elsewhere-summer, traversals: [training], fps: 2}

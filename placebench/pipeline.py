@@ -395,12 +395,14 @@ def dataset_available(bench: Benchmark, data: dict[str, str | None], *, generate
     return None
 
 
-def generate_embedded(out_dir: str | Path, *, seed: int, duration_s: float | None = None, workers: int = 1) -> None:
-    """Render the embedded default dataset into ``out_dir`` (``workers`` processes side by side)."""
+def generate_embedded(out_dir: str | Path, *, seed: int, duration_s: float | None = None, workers: int = 1,
+                      training: bool = False) -> None:
+    """Render the embedded default dataset into ``out_dir`` (``workers`` processes side by side),
+    or with ``training`` its training traversal (placebench.embedded.synth.TRAINING)."""
     from placebench.embedded.synth import generate_embedded_dataset
 
     options = {} if duration_s is None else {"duration_s": duration_s}
-    generate_embedded_dataset(out_dir, seed=seed, workers=workers, **options)
+    generate_embedded_dataset(out_dir, seed=seed, workers=workers, training=training, **options)
 
 
 def traversal_positions(traversal: str, spec: dict, *, frames: str, gps: str, card: str | None, max_gap_s: float,

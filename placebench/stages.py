@@ -88,6 +88,9 @@ def _embedded_dataset(commands) -> None:
                         help="keep only each traversal's first S seconds (default: the full route)")
     parser.add_argument("--workers", type=int, default=1, metavar="N",
                         help="render up to N conditions side by side, in processes (default 1; same files)")
+    parser.add_argument("--training", action="store_true",
+                        help="render the training traversal instead: another world (SEED + 1), training.mp4, its "
+                             "GPS log and training.json")
 
 
 def _run_embedded_dataset(args) -> str:
@@ -97,8 +100,9 @@ def _run_embedded_dataset(args) -> str:
         from placebench.cli import CommandError
 
         raise CommandError(f"--workers must be at least 1, got {args.workers}")
-    generate_embedded(args.out_dir, seed=args.seed, duration_s=args.duration_s, workers=args.workers)
-    return f"embedded dataset written to {args.out_dir}"
+    generate_embedded(args.out_dir, seed=args.seed, duration_s=args.duration_s, workers=args.workers,
+                      training=args.training)
+    return f"embedded {'training traversal' if args.training else 'dataset'} written to {args.out_dir}"
 
 
 def _frames(commands) -> None:

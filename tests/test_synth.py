@@ -300,3 +300,22 @@ def test_same_place_is_closer_across_conditions_but_nearest_neighbour_is_imperfe
     nearest = sad.argmin(axis=0)
     correct = np.abs(nearest - np.arange(len(places))) <= 1
     assert 0.15 < correct.mean() < 0.8
+
+
+def test_the_training_traversal_is_another_world_with_its_own_card(dataset: Path, tmp_path: Path) -> None:
+    card = synth.generate_embedded_dataset(tmp_path, seed=synth.DEFAULT_SEED, duration_s=SHORT_S, training=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["training.gps.csv", "training.json", "training.mp4"]
+    assert card == json.loads((tmp_path / "training.json").read_text())
+    assert card["training"] == {"condition": "summer", "world_seed": synth.DEFAULT_SEED + 1}
+    assert card["route"]["length_m"] == synth.TRAINING_ROUTE_M
+    entry = card["traversals"]["training"]
+    assert entry["frames"] == round(SHORT_S * synth.FPS)
+    assert card["sha256"]["training.mp4"] == sha256_file(tmp_path / "training.mp4")
+    # other places: the world of seed + 1 is not the world of the seed (its terrain differs)
+    here = synth.make_world(synth.DEFAULT_SEED, synth.TRAINING_ROUTE_M)
+    elsewhere = synth.make_world(synth.DEFAULT_SEED + 1, synth.TRAINING_ROUTE_M)
+    assert not np.array_equal(here.route.heading, elsewhere.route.heading)
+    assert not np.array_equal(here.zones, elsewhere.zones)
+    # and the dataset's own card neither lists nor checksums it
+    dataset_card = json.loads((dataset / "dataset.json").read_text())
+    assert "training" not in dataset_card["traversals"] and "training.mp4" not in dataset_card["sha256"]

@@ -1433,8 +1433,9 @@ def recommended_radius_m(traversals: list[Traversal]) -> float:
 
 
 #: The training traversal: another world (the seed plus one), so other places, on a shorter route
-#: in summer; no case uses it, and adapters that learn (vocabularies, codebooks, clusters) learn
-#: from it (the embedded benchmark's ``training``).
+#: in summer, rendered on its own (``generate_embedded_dataset(training=True)``); no case uses it,
+#: and adapters that learn (vocabularies, codebooks, clusters) learn from it (the embedded
+#: benchmark's ``training``).
 TRAINING = "training"
 TRAINING_CONDITION = "summer"
 TRAINING_ROUTE_M = 1500.0
@@ -1457,35 +1458,39 @@ def _write_condition(name: str, *, seed: int, duration_s: float | None, out_dir:
 
 
 def generate_embedded_dataset(out_dir: str | Path, *, seed: int = DEFAULT_SEED,
-                              duration_s: float | None = None, workers: int = 1) -> dict[str, Any]:
+                              duration_s: float | None = None, workers: int = 1,
+                              training: bool = False) -> dict[str, Any]:
     """Write the embedded dataset to ``out_dir``; return its card (also ``dataset.json``).
 
     For each condition: ``{condition}.mp4`` (H.264, 25 fps, 320x180) and
-    ``{condition}.gps.csv`` (NRK format, 1 Hz); the same for the training traversal
-    (:data:`TRAINING`, another world). ``dataset.json`` is written last; every file is
+    ``{condition}.gps.csv`` (NRK format, 1 Hz). ``dataset.json`` is written last; every file is
     written atomically, so an interrupted run leaves no partial file. ``duration_s`` shortens
     every traversal to its first seconds (for quick tests); by default each runs the full route.
     ``workers`` processes render the conditions side by side; each condition's files are the same
     whatever their number (every random choice is seeded per condition, the encoder is bit-exact).
+
+    With ``training``, write instead the training traversal (:data:`TRAINING`: another world, the
+    seed plus one) as ``training.mp4``, ``training.gps.csv`` and its card ``training.json``.
     """
     out_dir = Path(out_dir)
-    card_path = out_dir / "dataset.json"
+    names = (TRAINING,) if training else CONDITIONS
+    card_path = out_dir / ("training.json" if training else "dataset.json")
     card_path.unlink(missing_ok=True)  # until the new card is written, the folder is not a dataset
-    names = (*CONDITIONS, TRAINING)
     traversals = [_traversal_named(name, seed=seed, duration_s=duration_s) for name in names]
     write = functools.partial(_write_condition, seed=seed, duration_s=duration_s, out_dir=out_dir)
-    if workers > 1:
+    if workers > 1 and len(names) > 1:
         with ProcessPoolExecutor(max_workers=min(workers, len(names))) as pool:
             written = dict(zip(names, pool.map(write, names)))
     else:
         written = {name: write(name) for name in names}
     route = traversals[0].world.route
     card: dict[str, Any] = {
-        "name": "placebench-embedded",
+        "name": "placebench-embedded-training" if training else "placebench-embedded",
         "generator": "placebench.embedded.synth",
         "generator_version": GENERATOR_VERSION,
         "seed": seed,
-        "conditions": list(CONDITIONS),
+        **({"training": {"condition": TRAINING_CONDITION, "world_seed": seed + 1}} if training else {}),
+        "conditions": [TRAINING_CONDITION] if training else list(CONDITIONS),
         "fps": FPS,
         "width": WIDTH,
         "height": HEIGHT,
@@ -1500,9 +1505,7 @@ def generate_embedded_dataset(out_dir: str | Path, *, seed: int = DEFAULT_SEED,
             "station_m": route.station_m,
             "tunnel_m": list(route.tunnel_m),
         },
-        "ground_truth_radius_m": recommended_radius_m(traversals[:len(CONDITIONS)]),
-        "training": {"traversal": TRAINING, "condition": TRAINING_CONDITION, "world_seed": seed + 1,
-                     "route_length_m": TRAINING_ROUTE_M},
+        "ground_truth_radius_m": recommended_radius_m(traversals),
         "gps_format": {"tid": "HHMMSScc", "lat": "1e-5 degree", "lon": "1e-5 degree", "speed": "0.01 knot",
                        "course": "0.01 degree from north", "alt": "cm"},
         "traversals": {},
