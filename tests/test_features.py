@@ -193,14 +193,18 @@ SHARED_BENCHMARK = {
 
 def test_a_run_describes_each_traversal_and_window_once_for_every_case_the_adapter_and_its_sequence_search(
         embedded_mini_dataset, tmp_path):
-    # tiles of 10 frames: every case has several tiles, each reading the features of every view
-    root = make_mini_project(tmp_path / "project", embedded_mini_dataset, tile_size=10, benchmark=SHARED_BENCHMARK)
+    # tiles of 16 frames: every case has several tiles, each reading the features of every view; the
+    # metrics table needs every match (the report, figures and site add nothing to what is described)
+    root = make_mini_project(tmp_path / "project", embedded_mini_dataset, tile_size=16, benchmark=SHARED_BENCHMARK)
     count_file = tmp_path / "describe-calls.txt"
-    result = snakemake(root, "all", env=install_counting_adapter(tmp_path / "site", count_file))
+    result = snakemake(root, "results/tables/mini/metrics.parquet",
+                       env=install_counting_adapter(tmp_path / "site", count_file))
     output = result.stdout + result.stderr
     assert result.returncode == 0, output[-3000:]
     tiles = executed_outputs(output, "tile")
-    assert len(tiles) >= 2 * 4 * 4, f"expected several tiles per case and adapter, got {tiles}"
+    # each season case has 17..32 frames a side at 1 fps (30 s): 2 x 2 tiles, for both adapters; the split's
+    # case is one tile, which its match job computes itself
+    assert len(tiles) == 3 * 4 * 2, f"expected 2 x 2 tiles per season case and adapter, got {tiles}"
     described = executed_outputs(output, "describe")
     assert sorted(described) == sorted(f"results/features/mini/{t}/{rate}/blockmeans" for t, rate in (
         ("summer", "1fps"), ("winter", "1fps"), ("dusk", "1fps"), ("summer", "12fps"))), described
