@@ -39,7 +39,7 @@ def test_evaluate_equals_the_workflow_on_gardens_point(gardens, tmp_path):
     (project / "config/config.yaml").write_text(yaml.safe_dump(
         {"benchmarks": ["benchmarks/gardens-point.yaml"], "data": {"gardens-point": str(gardens)},
          "reports": "reports"}))
-    result = snakemake(project, "all")
+    result = snakemake(project, "results/tables/gardens-point/metrics.csv")  # the workflow's numbers, no report
     assert result.returncode == 0, result.stderr[-3000:]
     workflow = pd.read_csv(project / "results/tables/gardens-point/metrics.csv")
 
