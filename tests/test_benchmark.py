@@ -141,8 +141,10 @@ def test_sample_frames_are_at_the_rate_the_traversals_cases_use():
 
     definitions = Path(__file__).resolve().parents[1] / "benchmarks"
     embedded = load_benchmark(definitions / "embedded.yaml")
-    # season pairs at 1 fps: every traversal is shown at the benchmark's own rate
-    assert {embedded.sample_rate(t) for t in embedded.traversals} == {"1fps"}
+    # season pairs at 1 fps: every traversal is shown at the benchmark's own rate, but the training
+    # traversal, which no case uses, is not shown
+    assert {t: embedded.sample_rate(t) for t in embedded.traversals} == {
+        "summer": "1fps", "winter": "1fps", "dusk": "1fps", "training": None}
     # one video split into alternate frames at its native rate: no 1 fps frames exist to show
     clip = load_benchmark(definitions / "gopro-clip.yaml")
     assert clip.frames["fps"] == 1
