@@ -10,6 +10,16 @@ dataset: gopro-clip
 traversals:
   clip: {video: max-heromode.mp4}
 ground_truth: {kind: frame_sync, tolerance_frames: 0}
+# The clip is split into both sides of every case, so what the adapters that learn learn from must
+# come from elsewhere: the embedded generator's training traversal (another world, at 2 fps). A
+# railway rendered in summer is far from a handheld street clip: the learned methods' numbers here
+# say how they carry over, not how well they can do.
+training:
+  name: embedded-elsewhere
+  dataset: embedded
+  sources: {training: {video: training.mp4}}
+  traversals: [training]
+  fps: 2
 protocols:
   alternate:
     kind: alternate_split

@@ -55,7 +55,7 @@ def extract_traversal(bench: Benchmark, traversal: str, rate: str, *, data_dir: 
     :class:`placebench.adapters.Input`)."""
     from placebench.adapters import DEFAULT_INPUT, Input
 
-    spec = bench.traversals[traversal]
+    spec = bench.traversal_source(traversal)[0]
     wanted = DEFAULT_INPUT if input is None else Input.from_name(input)
     size = wanted.size((bench.frames["width"], bench.frames["height"]))
     if wanted.source_widths is not None:
@@ -392,6 +392,20 @@ def dataset_available(bench: Benchmark, data: dict[str, str | None], *, generate
         return f"dataset {bench.dataset!r} is not configured (set data.{bench.dataset} in the config)"
     if not Path(folder).is_dir():
         return f"dataset folder {folder} for {bench.dataset!r} does not exist"
+    return None
+
+
+def training_dataset_available(bench: Benchmark, data: dict[str, str | None], *,
+                               generated: dict[str, str]) -> str | None:
+    """None if the dataset ``bench``'s training traversals come from (``training.dataset``) can be
+    used, else a one-line reason to skip the benchmark."""
+    dataset = bench.training["dataset"]
+    if dataset in generated:
+        return None
+    folder = data.get(dataset)
+    if not folder or not Path(folder).is_dir():
+        return (f"its training data comes from dataset {dataset!r}, which is "
+                f"{'not configured (set data.' + dataset + ' in the config)' if not folder else 'absent: ' + folder}")
     return None
 
 

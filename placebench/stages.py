@@ -121,8 +121,16 @@ def _frames(commands) -> None:
 def _run_frames(args) -> str:
     from placebench.pipeline import extract_traversal
 
-    bench = load_stage_benchmark(args.definition, args.data)
-    _traversal(bench, args.traversal)
+    from placebench.protocols.benchmark import load_benchmark
+
+    bench = load_benchmark(args.definition)
+    try:
+        _spec, dataset = bench.traversal_source(args.traversal)
+    except KeyError:
+        _traversal(bench, args.traversal)  # raises, naming the definition
+    if dataset == bench.dataset:  # a training traversal of another dataset is read from that dataset's --data
+        bench = load_stage_benchmark(args.definition, args.data)
+        _traversal(bench, args.traversal)
     extract_traversal(bench, args.traversal, args.rate, data_dir=args.data, out=args.out, input=args.input)
     return f"{args.out} written"
 

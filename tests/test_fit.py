@@ -159,7 +159,7 @@ def _definition(tmp_path: Path, **changes) -> Path:
 def test_training_data_is_named_in_the_definition_and_never_a_traversal_a_case_queries(pca, tmp_path):
     adapters = ["pcapixels", "seq(pcapixels)", "sad"]
     bench = load_benchmark(_definition(tmp_path, adapters=adapters, training={"traversals": ["dusk"]}))
-    assert bench.training == {"name": "dusk", "traversals": ["dusk"], "rate": "1fps"}
+    assert bench.training == {"name": "dusk", "traversals": ["dusk"], "rate": "1fps", "dataset": None, "sources": {}}
     # winter is the query of seasons/summer-winter; summer the query of the alternate split
     for traversal, case in (("winter", "seasons/summer-winter"), ("summer", "alternate/summer-o1of2")):
         path = _definition(tmp_path, adapters=adapters, training={"traversals": [traversal]})
@@ -214,3 +214,79 @@ def test_a_run_fits_once_on_the_training_traversal_and_every_describe_job_uses_t
                                rtol=1e-4, atol=1e-4)
     matches = root / "results" / "matches" / "mini" / "seasons" / "summer-winter"
     assert len(list((matches / "pcapixels").glob("*.parquet"))) == len(list((matches / "seq-pcapixels").glob("*.parquet"))) == 7
+
+
+WALK = {"name": "walk", "title": "A walk", "dataset": "walk",
+        "traversals": {"a": {"images": "a"}, "b": {"images": "b"}},
+        "ground_truth": {"kind": "frame_sync", "tolerance_frames": 0},
+        "protocols": {"p": {"kind": "season_pairs", "pairs": [["a", "b"]], "ranked": True}},
+        "adapters": ["pcapixels"]}
+
+
+def _walk_definition(folder: Path, training: dict) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "walk.yaml"
+    path.write_text(yaml.safe_dump({**WALK, "training": training}, sort_keys=False))
+    return path
+
+
+def _walk_project(root: Path, training: dict) -> Path:
+    """A benchmark of two 10-image folders whose training data is ``training``."""
+    import cv2
+
+    rng = np.random.default_rng(3)
+    for side in ("a", "b"):
+        folder = root / "walk" / side
+        folder.mkdir(parents=True)
+        for i in range(10):
+            cv2.imwrite(str(folder / f"Image{i:03d}.png"), rng.integers(0, 256, (32, 64), dtype=np.uint8))
+    _walk_definition(root / "benchmarks", training)
+    (root / "config").mkdir()
+    (root / "config" / "config.yaml").write_text(yaml.safe_dump({
+        "benchmarks": ["benchmarks/walk.yaml"], "data": {"walk": "walk", "embedded": "resources/embedded"},
+        "embedded": {"seed": 7, "duration_s": 6}, "reports": "reports"}))
+    return root
+
+
+ELSEWHERE = {"name": "elsewhere", "dataset": "embedded", "sources": {"training": {"video": "training.mp4"}},
+             "traversals": ["training"], "fps": 2}
+
+
+def test_training_data_of_another_dataset_is_given_with_its_files(pca, tmp_path):
+    bench = load_benchmark(_walk_definition(tmp_path, ELSEWHERE))
+    assert bench.traversal_source("training") == ({"video": "training.mp4"}, "embedded")
+    assert bench.traversal_source("a") == ({"images": "a"}, "walk")
+    path = _walk_definition(tmp_path, {**ELSEWHERE, "traversals": ["autumn"]})
+    with pytest.raises(InputError, match=re.escape(f"{path}: training names traversal(s) autumn of dataset "
+                                                   "'embedded' that its sources do not give")):
+        load_benchmark(path)
+    path = _walk_definition(tmp_path, {**ELSEWHERE, "sources": {"a": {"video": "a.mp4"}}, "traversals": ["a"]})
+    with pytest.raises(InputError, match="have the name of a traversal of the benchmark"):
+        load_benchmark(path)
+    path = _walk_definition(tmp_path, {"traversals": ["training"], "dataset": "embedded"})
+    with pytest.raises(InputError, match="sources"):
+        load_benchmark(path)
+
+
+def test_a_run_fits_on_the_embedded_training_traversal_of_another_benchmarks_dataset(tmp_path):
+    root = _walk_project(tmp_path / "project", ELSEWHERE)
+    env = install_pca_adapter(tmp_path / "site")
+    result = snakemake(root, "results/models/walk/elsewhere/pcapixels", env=env)
+    output = result.stdout + result.stderr
+    assert result.returncode == 0, output[-3000:]
+    # the embedded dataset's training traversal alone is rendered (6 s, 150 frames at 25 fps), and its frames
+    # are taken at 2 fps: FFmpeg's fps filter gives the output times 0, 0.5, ..., 6.0 s, the last one the
+    # nearest to the last frame (5.96 s), so 13 frames (as 173.8 s at 1 fps gives 175)
+    assert sorted(executed_outputs(output, "embedded_training")) == [
+        "resources/embedded/training.gps.csv", "resources/embedded/training.json", "resources/embedded/training.mp4"]
+    assert executed_outputs(output, "embedded_dataset") == []
+    record = json.loads((root / "results/models/walk/elsewhere/pcapixels/model.json").read_text())
+    assert [(t["frames"], t["n_frames"]) for t in record["training"]] == [("results/frames/walk/training/2fps.parquet", 13)]
+    assert read_frame_table(root / "results/frames/walk/training/2fps.parquet").recipe["source"].endswith(
+        "resources/embedded/training.mp4")
+
+    # training data from a dataset that is not configured: the benchmark is skipped, saying why
+    _walk_definition(root / "benchmarks", {**ELSEWHERE, "dataset": "elsewhere-photos"})
+    skipped = snakemake(root, "-n", "all", env=env)
+    assert ("skipping benchmark 'walk': its training data comes from dataset 'elsewhere-photos', which is not "
+            "configured (set data.elsewhere-photos in the config)") in skipped.stderr

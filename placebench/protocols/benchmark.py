@@ -88,6 +88,15 @@ class Benchmark:
 
         return truth_of(self.ground_truth)
 
+    def traversal_source(self, name: str) -> tuple[dict, str]:
+        """(spec, dataset key) of traversal ``name``: one of the benchmark's, or a training traversal
+        of another dataset (``training.sources``); KeyError for neither."""
+        if name in self.traversals:
+            return self.traversals[name], self.dataset
+        if self.training and self.training["dataset"] and name in self.training["sources"]:
+            return self.training["sources"][name], self.training["dataset"]
+        raise KeyError(name)
+
     def protocol(self, name: str):
         """The protocol object called ``name`` (:mod:`placebench.protocols`)."""
         from placebench.protocols import protocol_of
@@ -283,7 +292,8 @@ def _training(spec: dict | None, *, fps) -> dict | None:
     if spec is None:
         return None
     return {"name": spec.get("name", "+".join(spec["traversals"])), "traversals": list(spec["traversals"]),
-            "rate": rate_token(spec.get("fps", fps))}
+            "rate": rate_token(spec.get("fps", fps)), "dataset": spec.get("dataset"),
+            "sources": dict(spec.get("sources", {}))}
 
 
 def _check_training(bench: Benchmark, *, optional_cases: bool = False) -> None:
@@ -303,6 +313,17 @@ def _check_training(bench: Benchmark, *, optional_cases: bool = False) -> None:
         raise InputError(path, f"adapter(s) {', '.join(fitting)} must be fitted before they describe, and the "
                                "definition names no training data (training: {traversals: [...]})")
     if training is None:
+        return
+    if training["dataset"] is not None and training["dataset"] != bench.dataset:
+        unknown = [t for t in training["traversals"] if t not in training["sources"]]
+        if unknown:
+            raise InputError(path, f"training names traversal(s) {', '.join(unknown)} of dataset "
+                                   f"{training['dataset']!r} that its sources do not give; given: "
+                                   f"{', '.join(training['sources'])}")
+        clash = [t for t in training["sources"] if t in bench.traversals]
+        if clash:
+            raise InputError(path, f"training source(s) {', '.join(clash)} have the name of a traversal of the "
+                                   "benchmark; name them apart")
         return
     for traversal in training["traversals"]:
         if traversal not in bench.traversals:

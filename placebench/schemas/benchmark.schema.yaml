@@ -171,13 +171,28 @@ properties:
   training:
     description: >
       the training data of the adapters that declare a fit stage (a vocabulary, PCA, weights):
-      other traversals of the dataset, never a traversal a case queries
+      other traversals of the dataset, never a traversal a case queries; or, with `dataset`,
+      traversals of another configured dataset, given with their files in `sources`
     type: object
     additionalProperties: false
     required: [traversals]
+    dependentRequired: {dataset: [sources], sources: [dataset]}
     properties:
       name: {type: string, pattern: "^[a-z0-9][a-z0-9+-]*$", description: "the training set's name (default: its traversals joined by '+')"}
       traversals: {type: array, minItems: 1, items: {type: string}}
+      dataset: {type: string, description: "another dataset (a key of the config's data) the training traversals come from"}
+      sources:
+        description: "the training traversals of that dataset: name -> its video or image folder, as traversals are given"
+        type: object
+        minProperties: 1
+        additionalProperties:
+          type: object
+          additionalProperties: false
+          properties:
+            video: {type: string}
+            images: {type: string}
+            order: {enum: [number, name]}
+          oneOf: [{required: [video]}, {required: [images]}]
       fps: {oneOf: [{type: number, exclusiveMinimum: 0}, {const: native}], description: "rate of the training frames (default: the benchmark's)"}
 $defs:
   window:

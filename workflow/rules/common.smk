@@ -14,7 +14,7 @@ from snakemake.utils import validate
 from placebench.adapters.features import describer_name, describer_spec, side_windows, union_selection
 from placebench.adapters.registry import display_label, make_adapter, output_name
 from placebench.adapters.tiles import is_tiled, read_tile_plan, tile_files, view_argument
-from placebench.pipeline import dataset_available
+from placebench.pipeline import dataset_available, training_dataset_available
 from placebench.protocols.benchmark import load_benchmark, present_traversals, rate_token
 from placebench.reporting.pairmatrix import pair_matrices
 
@@ -32,6 +32,8 @@ SKIPPED = {}
 for definition in config["benchmarks"]:
     bench = load_benchmark(definition)
     reason = dataset_available(bench, config["data"], generated={"embedded": EMBEDDED_DIR})
+    if not reason and bench.training and bench.training["dataset"]:
+        reason = training_dataset_available(bench, config["data"], generated={"embedded": EMBEDDED_DIR})
     if reason:
         if workflow.is_main_process:
             print(f"placebench: skipping benchmark {bench.name!r}: {reason}", file=sys.stderr)
@@ -64,10 +66,16 @@ wildcard_constraints:
         [a for b in BENCHMARKS.values() for a in b.adapter_outputs]
         + [output_name(a) for b in BENCHMARKS.values() if b.loop_closure for a in b.loop_closure["adapters"]]
     ),
-    traversal=_alternatives(t for b in BENCHMARKS.values() for t in b.traversals),
+    traversal=_alternatives([t for b in BENCHMARKS.values() for t in b.traversals]
+                            + [t for b in BENCHMARKS.values() if b.training for t in b.training["sources"]]),
     rate=r"[0-9.]+fps|native",
     view=_alternatives(v for b in BENCHMARKS.values() for v in b.view_names()),
     sequence=_alternatives(s for b in BENCHMARKS.values() for s in b.loop_sequences()),
+
+
+def dataset_dir(dataset):
+    """The folder of a dataset key: the config's, or the embedded dataset's, which the workflow renders."""
+    return Path(EMBEDDED_DIR if dataset == "embedded" else config["data"][dataset])
 
 
 def data_dir(bench):
@@ -175,8 +183,16 @@ def cost_inputs(wildcards):
 
 def traversal_source(wildcards):
     bench = BENCHMARKS[wildcards.benchmark]
-    spec = bench.traversals[wildcards.traversal]
-    return str(data_dir(bench) / (spec.get("video") or spec["images"]))
+    spec, dataset = bench.traversal_source(wildcards.traversal)
+    return str(dataset_dir(dataset) / (spec.get("video") or spec["images"]))
+
+
+def traversal_arguments(wildcards):
+    """The frames stage's benchmark: the definition and ``--data`` the folder of the traversal's
+    dataset (another dataset's, for a training traversal of it)."""
+    bench = BENCHMARKS[wildcards.benchmark]
+    dataset = bench.traversal_source(wildcards.traversal)[1]
+    return f"{shlex.quote(str(bench.source))} --data {shlex.quote(str(dataset_dir(dataset)))}"
 
 
 def positions_inputs(wildcards):

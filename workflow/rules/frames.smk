@@ -8,7 +8,7 @@ rule frames:
         "results/frames/{benchmark}/{traversal}/{rate}.parquet",
     params:
         cli=PLACEBENCH,
-        benchmark=benchmark_arguments,
+        benchmark=traversal_arguments,
     threads: 1
     resources:
         mem_mb=2000,
@@ -33,7 +33,7 @@ rule frames_input:
         input=r"(\d+x\d+|src\d+-\d+)-(rgb|grey)",
     params:
         cli=PLACEBENCH,
-        benchmark=benchmark_arguments,
+        benchmark=traversal_arguments,
     threads: 1
     resources:
         mem_mb=2000,
