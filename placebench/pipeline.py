@@ -329,16 +329,26 @@ def collect(parts: list[str | Path], *, out_parquet: str | Path, out_csv: str | 
 
 
 def loop_closure(bench: Benchmark, sequence: str, adapter_spec: str, *, frames: list[str | Path],
-                 positions: list[str | Path] = (), out_metrics: str | Path, out_figure: str | Path) -> None:
+                 positions: list[str | Path] = (), model: str | Path | None = None, out_metrics: str | Path,
+                 out_figure: str | Path) -> None:
     """Self-similarity picture of a sequence of traversals and loop-closure metrics.
 
-    ``frames`` (and, for ground truth by position, ``positions``) list the sequence's traversals in order.
+    ``frames`` (and, for ground truth by position, ``positions``) list the sequence's traversals in
+    order; the frames are those of the input the adapter declares. An adapter that fits is given
+    ``model``, the folder its fit job wrote (:mod:`placebench.adapters.fit`), before it describes.
     """
     from placebench.evaluation.loops import loop_closure_proposals, loop_ground_truth, self_similarity_figure
 
-    from placebench.adapters.validation import check_distance_matrix, guard, read_only
+    from placebench.adapters.validation import AdapterError, check_distance_matrix, guard, read_only
 
     adapter = make_adapter(adapter_spec)
+    if adapter.fits:
+        if model is None:
+            raise AdapterError(f"adapter {adapter_spec!r} must be fitted before it closes loops: give the model its "
+                               "fit job wrote (the benchmark definition's training data)")
+        from placebench.adapters.fit import load_model
+
+        load_model(adapter, model, describer=adapter_spec)
     tables = [read_frame_table(path) for path in frames]
     images = read_only(np.concatenate([t.images for t in tables]))
     with guard(adapter_spec, case=f"{bench.name}/loops/{sequence}"):

@@ -22,7 +22,7 @@ from placebench.errors import InputError
 def add_stage_commands(commands) -> None:
     """Add every stage's subcommand to the ``placebench`` subparsers ``commands``."""
     for add in (_embedded_dataset, _frames, _positions, _case, _tile_plan, _tile, _adapter, _evaluate_case,
-                _collect_metrics, _report, _route_map, _loop_closure, _costs):
+                _collect_metrics, _report, _route_map, _loop_closure, _example_matches, _costs):
         add(commands)
 
 
@@ -396,12 +396,15 @@ def _loop_closure(commands) -> None:
     parser = _stage(commands, "loop-closure", _run_loop_closure, help="loop closure on a sequence of traversals",
                     description="The self-similarity picture of the sequence's frames by ADAPTER's describe and "
                                 "compare stages, and its loop-closure metrics where the benchmark has place "
-                                "ground truth.", inputs=("definition", "data", "frames", "positions"))
+                                "ground truth; an adapter that fits is given its --model first.",
+                    inputs=("definition", "data", "frames", "positions", "model"))
     _definition_arguments(parser)
     parser.add_argument("--sequence", required=True, help="the sequence's name")
     parser.add_argument("--adapter", required=True, help="the adapter's variant")
-    parser.add_argument("--frames", nargs="+", required=True, type=Path, help="the traversals' frame tables, in order")
+    parser.add_argument("--frames", nargs="+", required=True, type=Path,
+                        help="the traversals' frame tables at the adapter's declared input, in order")
     parser.add_argument("--positions", nargs="*", default=[], type=Path, help="their positions tables")
+    parser.add_argument("--model", type=Path, metavar="DIR", help="the fitted model (an adapter that fits)")
     parser.add_argument("--out-metrics", required=True, type=Path, metavar="PARQUET")
     parser.add_argument("--out-figure", required=True, type=Path, metavar="PNG")
 
@@ -412,9 +415,41 @@ def _run_loop_closure(args) -> str:
     bench = load_stage_benchmark(args.definition, args.data)
     if not bench.loop_closure:
         raise InputError(args.definition, "has no loop_closure section")
-    loop_closure(bench, args.sequence, args.adapter, frames=args.frames, positions=args.positions,
+    loop_closure(bench, args.sequence, args.adapter, frames=args.frames, positions=args.positions, model=args.model,
                  out_metrics=args.out_metrics, out_figure=args.out_figure)
     return f"{args.out_metrics} and {args.out_figure} written"
+
+
+def _example_matches(commands) -> None:
+    parser = _stage(commands, "example-matches", _run_example_matches,
+                    help="draw example matches of an adapter on one case",
+                    description="For a few queries of the case, chosen from its ground truth GT (correct and wrong "
+                                "top-1 matches of ADAPTER's MATCHES on the full images, evenly spaced), draw the "
+                                "query frame, the matched and the true database frame side by side, from the frame "
+                                "tables of the case's traversals (--frames), to PNG (placebench.reporting.examples).",
+                    inputs=("gt", "matches", "db", "query", "frames"))
+    parser.add_argument("adapter", metavar="ADAPTER", help="the adapter's variant")
+    parser.add_argument("gt", metavar="GT", type=Path, help="the case's ground truth")
+    parser.add_argument("matches", metavar="MATCHES", type=Path, help="the adapter's matches on the full images")
+    parser.add_argument("--db", required=True, type=Path, help="the case's database frames")
+    parser.add_argument("--query", required=True, type=Path, help="the case's query frames")
+    parser.add_argument("--frames", nargs=2, required=True, type=Path, metavar=("DB", "QUERY"),
+                        help="the frame tables of the case's database and query traversals that the picture shows")
+    parser.add_argument("--queries", type=int, default=4, help="queries to show (default 4)")
+    parser.add_argument("--title", default="", help="the picture's title")
+    parser.add_argument("-o", "--out", required=True, type=Path, metavar="PNG")
+
+
+def _run_example_matches(args) -> str:
+    from placebench.reporting.examples import example_figure
+
+    if args.queries < 1:
+        from placebench.cli import CommandError
+
+        raise CommandError(f"--queries must be at least 1, got {args.queries}")
+    example_figure(args.adapter, db=args.db, query=args.query, gt=args.gt, matches=args.matches,
+                   frames=tuple(args.frames), queries=args.queries, out=args.out, title=args.title)
+    return f"{args.out} written"
 
 
 def _costs(commands) -> None:

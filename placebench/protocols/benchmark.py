@@ -71,6 +71,7 @@ class Benchmark:
     source: Path
     experiments: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
     loop_closure: dict[str, Any] | None = None
+    examples: dict[str, Any] | None = None
     route_map: dict[str, Any] | None = None
     statistics: dict[str, Any] = dataclasses.field(default_factory=dict)
     """Settings of the bootstrap intervals and paired tests (:class:`placebench.evaluation.stats.BootstrapSettings`)."""
@@ -267,6 +268,7 @@ def load_benchmark(path: str | Path) -> Benchmark:
         experiments=raw.get("experiments", {}),
         loop_closure=({"exclusion_frames": 30, **raw["loop_closure"]} if "loop_closure" in raw else None),
         route_map=raw.get("route_map"),
+        examples=({"queries": 4, **raw["examples"]} if "examples" in raw else None),
         statistics=raw.get("statistics", {}),
         training=_training(raw.get("training"), fps=frames["fps"]),
         views=parse_views(raw.get("views")),
@@ -285,17 +287,15 @@ def _training(spec: dict | None, *, fps) -> dict | None:
 
 
 def _check_training(bench: Benchmark) -> None:
-    """Training traversals exist and are never a traversal a case queries; an adapter that fits
-    has training data."""
+    """Training traversals exist and are never a traversal a case queries, nor one of a loop-closure
+    sequence that a fitted adapter closes loops on; an adapter that fits has training data."""
     from placebench.adapters.registry import inner_spec
 
     path, training = bench.source, bench.training
-    fitting = [spec for spec in bench.adapters if getattr(make_adapter(inner_spec(spec) or spec), "fits", False)]
     looping = [spec for spec in (bench.loop_closure or {}).get("adapters", ())
                if getattr(make_adapter(inner_spec(spec) or spec), "fits", False)]
-    if looping:
-        raise InputError(path, f"loop_closure adapter(s) {', '.join(looping)} must be fitted, and loop closure "
-                               "describes its sequences without a fit stage")
+    fitting = [spec for spec in bench.adapters if getattr(make_adapter(inner_spec(spec) or spec), "fits", False)]
+    fitting += [spec for spec in looping if spec not in fitting]
     if fitting and training is None:
         raise InputError(path, f"adapter(s) {', '.join(fitting)} must be fitted before they describe, and the "
                                "definition names no training data (training: {traversals: [...]})")
@@ -310,6 +310,27 @@ def _check_training(bench: Benchmark) -> None:
             raise InputError(path, f"training traversal {traversal!r} is the query traversal of case(s) "
                                    f"{', '.join(queried)}: an adapter must never learn from the queries it is "
                                    "evaluated on")
+        closing = ["+".join(sequence) for sequence in bench.loop_closure["sequences"] if traversal in sequence] \
+            if looping else []
+        if closing:
+            raise InputError(path, f"training traversal {traversal!r} is in loop_closure sequence(s) "
+                                   f"{', '.join(closing)}, which the fitted loop_closure adapter(s) "
+                                   f"{', '.join(looping)} are evaluated on: an adapter must never learn from the "
+                                   "frames it is evaluated on")
+
+
+def _check_examples(bench: Benchmark) -> None:
+    """The adapters whose example matches are drawn are adapters of the benchmark, each once."""
+    if not bench.examples:
+        return
+    names = [output_name(spec) for spec in bench.adapters]
+    unlisted = [spec for spec in bench.examples["adapters"] if output_name(spec) not in names]
+    if unlisted:
+        raise InputError(bench.source, f"examples names adapter(s) {', '.join(unlisted)} that are not in the "
+                                       f"benchmark's adapters ({', '.join(bench.adapters)})")
+    listed = [output_name(spec) for spec in bench.examples["adapters"]]
+    if len(set(listed)) != len(listed):
+        raise InputError(bench.source, "examples lists the same adapter twice")
 
 
 def _kind_class(path: Path, where: str, spec: dict, package: str) -> type:
@@ -412,6 +433,7 @@ def _check_references(bench: Benchmark) -> None:
         if unlisted:
             raise InputError(path, f"experiment {experiment!r} names adapters not in the benchmark's adapters: "
                                    f"{', '.join(unlisted)}")
+    _check_examples(bench)
     if bench.loop_closure:
         for sequence in bench.loop_closure["sequences"]:
             for traversal in sequence:

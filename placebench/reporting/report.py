@@ -519,6 +519,22 @@ def _loop_section(bench: Benchmark, loops: pd.DataFrame) -> Section:
     return section
 
 
+def _examples_section(bench: Benchmark) -> list[Section]:
+    """The links to the example-match pictures of the definition's ``examples`` (none without it)."""
+    from placebench.reporting.examples import example_pictures
+
+    pictures = example_pictures(bench)
+    if not pictures:
+        return []
+    text = (f"For {bench.examples['queries']} queries of each pair of {bench.ranked_protocol()!r} with a true match, "
+            "the query frame, the database frame each adapter matched (top-1, full images) and the true database "
+            "frame side by side, correct and wrong matches chosen evenly along the route from the ground truth.")
+    first = pictures[0]
+    return [Section("Example matches", text, figure=first["path"],
+                    caption=f"Example matches of {first['label']} on {first['pair']}.",
+                    notes=[f"{p['label']} on {p['pair']}: {p['path']}" for p in pictures])]
+
+
 def _truth_note(metrics: pd.DataFrame, *, protocol: str) -> str:
     """How many queries had unknown truth and database frames no position, over the protocol's pairs."""
     rows = metrics[(metrics["protocol"] == protocol) & (metrics["view"] == FULL)]
@@ -687,6 +703,7 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
             write_table(table, out_dir / PROTOCOL_TABLES / f"{name}.parquet")
     if loops is not None and not loops.empty:
         sections.append(_loop_section(bench, loops))
+    sections.extend(_examples_section(bench))
     sections.extend(extra_sections or [])
     sections.append(Section(
         "Provenance",

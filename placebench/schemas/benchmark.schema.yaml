@@ -168,6 +168,17 @@ properties:
         items: {type: array, minItems: 1, items: {type: string}}
       adapters: {type: array, minItems: 1, items: {type: string}}
       exclusion_frames: {type: integer, minimum: 0, default: 30, description: "frames closer than this in the sequence are never loop closures"}
+  examples:
+    description: >
+      example matches as pictures: for every case of the ranked protocol and each adapter named,
+      a few queries (correct and wrong top-1 matches on the full images, chosen from the ground
+      truth) each shown beside its matched and its true database frame
+    type: object
+    additionalProperties: false
+    required: [adapters]
+    properties:
+      adapters: {type: array, minItems: 1, items: {type: string}, description: "adapters of the benchmark's adapters"}
+      queries: {type: integer, minimum: 1, maximum: 12, default: 4, description: "queries shown per case and adapter"}
   training:
     description: >
       the training data of the adapters that declare a fit stage (a vocabulary, PCA, weights):

@@ -16,6 +16,7 @@ from placebench.adapters.registry import display_label, make_adapter, output_nam
 from placebench.adapters.tiles import is_tiled, read_tile_plan, tile_files, view_argument
 from placebench.pipeline import dataset_available
 from placebench.protocols.benchmark import load_benchmark, present_traversals, rate_token
+from placebench.reporting.examples import example_input, example_pictures
 from placebench.reporting.pairmatrix import pair_matrices
 
 
@@ -279,6 +280,7 @@ def report_inputs(wildcards):
         "queries": f"results/tables/{bench.name}/queries.parquet",
         "frames": frames,
         "loops": loop_targets(bench),
+        "examples": example_targets(bench),
         "route_logs": list(route_logs(bench).values()),
         "route_map": [f"{REPORTS}/{bench.name}/route_map.{ext}" for ext in ("png", "parquet")] if route_logs(bench) else [],
     }
@@ -346,18 +348,68 @@ def loop_figures(bench):
 
 
 def loop_inputs(wildcards):
+    """The sequence's frames at the input the adapter declares, their positions where the ground
+    truth is by position, and the adapter's model where it fits."""
     bench = BENCHMARKS[wildcards.benchmark]
     rate = rate_token(bench.frames["fps"])
     traversals = bench.loop_sequences()[wildcards.sequence]
-    inputs = {"frames": [f"results/frames/{bench.name}/{t}/{rate}.parquet" for t in traversals]}
+    spec = loop_adapter_spec(wildcards)
+    inputs = {"frames": [input_frames(bench.name, t, rate, spec) for t in traversals]}
     if bench.truth.positions:
         inputs["positions"] = [f"results/positions/{bench.name}/{t}/{rate}.parquet" for t in traversals]
+    if describer_fits(spec):
+        inputs["model"] = fitted_model(bench.name, describer_name(spec))
     return inputs
 
 
 def loop_adapter_spec(wildcards):
     bench = BENCHMARKS[wildcards.benchmark]
     return {output_name(spec): spec for spec in bench.loop_closure["adapters"]}[wildcards.adapter]
+
+
+def example_targets(bench):
+    """The example-match pictures of the benchmark's ``examples`` (placebench.reporting.examples)."""
+    return [f"{REPORTS}/{bench.name}/{picture['path']}" for picture in example_pictures(bench)]
+
+
+@cache
+def examples_input(benchmark):
+    return example_input(BENCHMARKS[benchmark])
+
+
+def example_inputs(wildcards):
+    """A case's sides, ground truth and the adapter's matches on the full images, and the frame tables
+    of its traversals in the input the pictures show."""
+    bench = BENCHMARKS[wildcards.benchmark]
+    case = bench.case(wildcards.protocol, wildcards.pair)
+    name = examples_input(bench.name)
+    suffix = f"-{name}" if name else ""
+    return {
+        "db": f"{case_dir(wildcards)}/db.parquet",
+        "query": f"{case_dir(wildcards)}/query.parquet",
+        "gt": f"{case_dir(wildcards)}/gt.parquet",
+        "matches": f"results/matches/{bench.name}/{case.protocol}/{case.pair}/{wildcards.adapter}/full.parquet",
+        "frames": [f"results/frames/{bench.name}/{t}/{case.rate}{suffix}.parquet"
+                   for t in (case.db_traversal, case.query_traversal)],
+    }
+
+
+def example_picture(wildcards):
+    bench = BENCHMARKS[wildcards.benchmark]
+    return next(p for p in example_pictures(bench) if (p["protocol"], p["pair"], p["adapter"])
+                == (wildcards.protocol, wildcards.pair, wildcards.adapter))
+
+
+def example_spec(wildcards):
+    return example_picture(wildcards)["spec"]
+
+
+def example_title(wildcards):
+    return f"{wildcards.benchmark} {wildcards.pair}: {example_picture(wildcards)['label']}"
+
+
+def example_queries(wildcards):
+    return BENCHMARKS[wildcards.benchmark].examples["queries"]
 
 
 def cost_runs_json(wildcards):
@@ -424,10 +476,14 @@ def describe_arguments(wildcards):
     return f"{options([('--window', w) for w in windows])} --columns-of {bench.frames['width']}"
 
 
+def describers(bench):
+    """The benchmark's describer specs by name: its adapters' and its loop-closure adapters'."""
+    specs = [*bench.adapters, *(bench.loop_closure or {}).get("adapters", ())]
+    return {describer_name(spec): describer_spec(spec) for spec in specs}
+
+
 def describer_of(wildcards):
-    bench = BENCHMARKS[wildcards.benchmark]
-    specs = {describer_name(spec): describer_spec(spec) for spec in bench.adapters}
-    return specs[wildcards.describer]
+    return describers(BENCHMARKS[wildcards.benchmark])[wildcards.describer]
 
 
 @cache

@@ -77,6 +77,30 @@ rule pair_matrix:
         " --title {params.title:q} > {log:q} 2>&1"
 
 
+# Example matches of the adapters the definition's examples names, on each case of the ranked
+# protocol: query, matched and true frames side by side (placebench.reporting.examples).
+rule example_matches:
+    input:
+        unpack(example_inputs),
+    output:
+        f"{REPORTS}/{{benchmark}}/examples/{{protocol}}/{{pair}}/{{adapter}}.png",
+    params:
+        cli=PLACEBENCH,
+        spec=example_spec,
+        queries=example_queries,
+        title=example_title,
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    log:
+        "logs/examples/{benchmark}/{protocol}/{pair}/{adapter}.log",
+    shell:
+        "{params.cli} example-matches {params.spec:q} {input.gt:q} {input.matches:q} --db {input.db:q}"
+        " --query {input.query:q} --frames {input.frames:q} --queries {params.queries} --title {params.title:q}"
+        " --out {output:q} > {log:q} 2>&1"
+
+
 # What each adapter's runs cost, from the benchmark files of its jobs (placebench.reporting.costs). Not a
 # result table: times depend on the machine and its load.
 

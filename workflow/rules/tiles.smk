@@ -14,7 +14,7 @@ wildcard_constraints:
     row=r"\d+",
     col=r"\d+",
     side="db|query",
-    describer=_alternatives(describer_name(a) for b in BENCHMARKS.values() for a in b.adapters),
+    describer=_alternatives(d for b in BENCHMARKS.values() for d in describers(b)),
     training=_alternatives(b.training["name"] for b in BENCHMARKS.values() if b.training),
 
 
