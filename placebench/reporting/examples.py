@@ -186,7 +186,7 @@ def _draw(examples: list[Example], panels: list[dict], *, title: str, note: str,
     for row, (example, panel) in enumerate(zip(examples, panels)):
         verdict = "correct" if example.correct else "wrong"
         texts = {"query": f"query, frame {panel['query'][1]}",
-                 "matched": (f"matched ({verdict}), frame {panel['matched'][1]}\n{score} {example.score:.4g}"
+                 "matched": (f"matched frame {panel['matched'][1]}: {verdict}, {score} {example.score:.4g}"
                              if panel["matched"][0] is not None else "no match (wrong)"),
                  "true": f"true match, frame {panel['true'][1]}"}
         for ax, name in zip(axes[row], ("query", "matched", "true")):
