@@ -4,7 +4,9 @@ components signed so that their largest entry is positive, compared by Euclidean
 
 from __future__ import annotations
 
+import sys
 import textwrap
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -69,6 +71,26 @@ def install_colour_pca(site: Path) -> dict[str, str]:
     """Install the adapter as the plug-in ``colourpca`` in ``site``; the environment that finds it."""
     return install_plugin(site, "colourpcavpr", SOURCE, package=True,
                           entry_points={"placebench.adapters": {"colourpca": "colourpcavpr:ColourPCA"}})
+
+
+@contextmanager
+def registered_colour_pca(site: Path):
+    """The adapter installed in ``site`` and registered in this process while the block runs; yields
+    its module."""
+    install_colour_pca(site)
+    sys.path.insert(0, str(site))
+    try:
+        import colourpcavpr
+        from placebench.adapters.registry import registry
+
+        registry().variants["colourpca"] = (colourpcavpr.ColourPCA, {})
+        try:
+            yield colourpcavpr
+        finally:
+            del registry().variants["colourpca"]
+    finally:
+        sys.path.remove(str(site))
+        sys.modules.pop("colourpcavpr", None)
 
 
 def by_hand_features(training: np.ndarray, images: np.ndarray, *, components: int = 5) -> np.ndarray:

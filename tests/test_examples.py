@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from fitted_plugin import install_colour_pca
+from fitted_plugin import registered_colour_pca
 from workflow_helpers import TINY_BENCHMARK
 
 from placebench.adapters import Input, Matches
@@ -167,21 +167,18 @@ def test_examples_name_adapters_of_the_benchmark_once_and_a_few_queries(tmp_path
 
 
 @pytest.fixture
-def declared_inputs(tmp_path, monkeypatch):
+def declared_inputs(tmp_path):
     """The colour PCA adapter (96x48 colour) registered in this process, beside grey variants of it
     at 96x48 and 128x64."""
-    install_colour_pca(tmp_path / "site")
-    monkeypatch.syspath_prepend(str(tmp_path / "site"))
-    import colourpcavpr
-
-    variants = registry().variants
-    grey = type("GreyPCA", (colourpcavpr.ColourPCA,), {"name": "greypca", "input": Input(96, 48)})
-    big = type("BigGreyPCA", (colourpcavpr.ColourPCA,), {"name": "biggrey", "input": Input(128, 64)})
-    added = {"colourpca": (colourpcavpr.ColourPCA, {}), "greypca": (grey, {}), "biggrey": (big, {})}
-    variants.update(added)
-    yield
-    for name in added:
-        del variants[name]
+    with registered_colour_pca(tmp_path / "site") as module:
+        variants = registry().variants
+        grey = type("GreyPCA", (module.ColourPCA,), {"name": "greypca", "input": Input(96, 48)})
+        big = type("BigGreyPCA", (module.ColourPCA,), {"name": "biggrey", "input": Input(128, 64)})
+        variants.update({"greypca": (grey, {}), "biggrey": (big, {})})
+        try:
+            yield
+        finally:
+            del variants["greypca"], variants["biggrey"]
 
 
 def test_the_pictures_show_the_largest_declared_input_colour_before_grey(tmp_path, declared_inputs):

@@ -172,10 +172,10 @@ def test_training_data_is_named_in_the_definition_and_never_a_traversal_a_case_q
     path = _definition(tmp_path, adapters=adapters)
     with pytest.raises(InputError, match=re.escape(f"{path}: adapter(s) pcapixels, seq(pcapixels) must be fitted")):
         load_benchmark(path)
+    # a fitted adapter closes loops on a sequence it did not learn from (tests/test_fitted_workflow.py)
     path = _definition(tmp_path, adapters=adapters, training={"traversals": ["dusk"]},
                        loop_closure={"sequences": [["summer"]], "adapters": ["pcapixels"]})
-    with pytest.raises(InputError, match=re.escape(f"{path}: loop_closure adapter(s) pcapixels must be fitted")):
-        load_benchmark(path)
+    assert load_benchmark(path).loop_closure["adapters"] == ["pcapixels"]
 
 
 def test_a_run_fits_once_on_the_training_traversal_and_every_describe_job_uses_the_model(
