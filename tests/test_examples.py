@@ -17,7 +17,7 @@ from placebench.adapters.registry import registry
 from placebench.cli import main
 from placebench.data.frametable import FrameTable, read_frame_table, write_frame_table
 from placebench.errors import InputError
-from placebench.pipeline import write_matches
+from placebench.pipeline import NOT_RUN, write_matches
 from placebench.protocols.benchmark import load_benchmark
 from placebench.reporting.examples import Example, choose_examples, example_figure, example_input, example_panels
 from placebench.truth.groundtruth import from_pairs, write_ground_truth
@@ -120,6 +120,16 @@ def test_the_picture_is_deterministic_and_a_case_without_true_matches_gets_a_pic
     example_figure("sad", **empty, queries=4, out=tmp_path / "empty.png", title="no truth")
     assert (tmp_path / "empty.png").read_bytes().startswith(b"\x89PNG")
     assert (tmp_path / "empty.png").read_bytes() != first
+
+
+def test_an_adapter_that_could_not_match_the_full_images_gets_a_picture_saying_so(tmp_path):
+    files = case_files(tmp_path)
+    write_matches(Matches(np.zeros(0, np.int64), np.zeros(0)), files["matches"],
+                  metadata={"view": "full", NOT_RUN: "frames narrower than 72 pixels"})
+    example_figure("sad", **files, queries=4, out=tmp_path / "not-run.png", title="summer-winter: SAD")
+    example_figure("sad", **files, queries=4, out=tmp_path / "again.png", title="summer-winter: SAD")
+    assert (tmp_path / "not-run.png").read_bytes() == (tmp_path / "again.png").read_bytes()
+    assert (tmp_path / "not-run.png").read_bytes().startswith(b"\x89PNG")
 
 
 def test_matches_that_do_not_fit_the_case_or_a_side_the_frames_lack_are_refused_naming_the_file(tmp_path):

@@ -13,8 +13,8 @@ the matched frame.
 
 The frames are drawn from the traversals' frame tables (the largest input the benchmark's
 adapters declare, :func:`example_input`), found by frame index from the case sides' tables.
-A case with fewer such queries than asked shows those it has, and says so; a case with none
-gets a picture that says so instead of any frame.
+A case with fewer such queries than asked shows those it has, and says so; a case with none, or
+an adapter that could not match the full images, gets a picture that says so instead of any frame.
 """
 
 from __future__ import annotations
@@ -149,10 +149,14 @@ def example_figure(spec: str, *, db: str | Path, query: str | Path, gt: str | Pa
     from placebench.adapters import DescriptorAdapter, NearestSearch
     from placebench.adapters.registry import make_adapter
     from placebench.data.frametable import read_frame_table
-    from placebench.pipeline import read_matches
+    from placebench.pipeline import NOT_RUN, read_matches, read_table_metadata
     from placebench.truth.groundtruth import read_ground_truth
 
     truth = read_ground_truth(gt)
+    not_run = read_table_metadata(matches).get(NOT_RUN)
+    if not_run:
+        _draw([], [], title=title, note=f"not run on the full images: {not_run}", score="", out=out)
+        return
     found = read_matches(matches)
     if len(found.matched_db_index) != truth.n_query:
         raise InputError(matches, f"holds {len(found.matched_db_index)} matches, the case has {truth.n_query} queries")
