@@ -40,3 +40,9 @@ def test_match_imports_no_table_plotting_or_scientific_library(tmp_path):
     assert out.read_text().startswith("query_index,matched_db_index,score\n")
     assert {"numpy", "cv2"} <= modules
     assert not modules & set(HEAVY), sorted(modules & set(HEAVY))
+
+
+def test_the_help_of_a_plotting_stage_imports_no_numerical_library():
+    modules = imported_after("from placebench.cli import main\ntry:\n    main(['example-matches', '--help'])\n"
+                             "except SystemExit:\n    pass")
+    assert not modules & {"numpy", "cv2", *HEAVY}, sorted(modules & {"numpy", "cv2", *HEAVY})

@@ -34,7 +34,8 @@ BENCHMARK = {
 def test_a_fitted_adapter_closes_loops_on_its_own_input_and_its_example_matches_are_in_the_report(
         embedded_mini_dataset, tmp_path):
     root = make_mini_project(tmp_path / "project", embedded_mini_dataset, tile_size=4096, benchmark=BENCHMARK)
-    result = snakemake(root, "-p", "reports/mini/report.md", env=install_colour_pca(tmp_path / "site"))
+    env = install_colour_pca(tmp_path / "site")
+    result = snakemake(root, "-p", "reports/mini/report.md", env=env)
     output = result.stdout + result.stderr
     assert result.returncode == 0, output[-3000:]
     assert executed_outputs(output, "fit") == ["results/models/mini/dusk/colourpca"]
@@ -67,6 +68,14 @@ def test_a_fitted_adapter_closes_loops_on_its_own_input_and_its_example_matches_
         assert picture.read_bytes().startswith(b"\x89PNG")
         assert f"examples/seasons/summer-winter/{adapter}.png" in report
     assert "](examples/seasons/summer-winter/colourpca.png)" in report
+
+    # every picture is a declared output, and a second run has nothing to do
+    untracked = snakemake(root, "--list-untracked", env=env)
+    assert untracked.returncode == 0, untracked.stderr[-3000:]
+    assert [line for line in (untracked.stdout + untracked.stderr).splitlines()
+            if "/examples/" in line or "/loops/" in line] == []
+    rerun = snakemake(root, "-n", "reports/mini/report.md", env=env)
+    assert "Nothing to be done" in rerun.stdout + rerun.stderr
 
 
 def test_a_fitted_loop_closure_adapter_is_fitted_even_when_no_case_runs_it(embedded_mini_dataset, tmp_path):
