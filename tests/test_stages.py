@@ -54,8 +54,8 @@ def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
 
 def test_the_workflow_has_the_rules_of_every_stage():
     assert set(rules()) == {
-        "embedded_dataset", "frames", "frames_input", "positions", "case", "fit", "describe", "tile_plan", "tile",
-        "adapter", "evaluate",
+        "embedded_dataset", "embedded_training", "frames", "frames_input", "positions", "case", "fit", "describe",
+        "tile_plan", "tile", "adapter", "evaluate",
         "collect_metrics", "report", "route_map", "pair_matrix", "loop_closure", "example_matches", "costs", "bundle",
         "site",
     }
