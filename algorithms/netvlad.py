@@ -18,8 +18,12 @@ the training images, alpha from the same features (the nearest centroid's assign
 times the second's on average), and the PCA-whitening from the training images' NetVLAD vectors.
 Images are compared by squared Euclidean distance.
 
-Every float is computed in float32 on the CPU with a fixed number of threads and torch's
-deterministic algorithms: the same images give byte-identical features, run to run.
+The network runs in float32 on the CPU in eval mode, with a fixed number of threads (2; on this
+machine 1 and 2 threads gave byte-identical features, but the count stays fixed as oneDNN may
+choose kernels by it) and torch's deterministic algorithms; k-means and PCA run in float64 numpy
+with an explicit seed. The same images give byte-identical features and models, run to run. A row
+may differ in its last bit with the batch its image was described in (the kernels depend on the
+batch size), which the contract's per-image check allows.
 
 A pytorch-NetVLAD checkpoint (``state_dict`` with ``encoder.<i>.*`` of torchvision's
 ``vgg16.features`` up to conv5_3, ``pool.centroids`` (K, 512), ``pool.conv.weight`` (K, 512, 1, 1),

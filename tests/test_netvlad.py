@@ -257,7 +257,7 @@ def test_the_lite0_normalisation_is_the_one_its_stem_statistics_support(shared_d
             with torch.inference_mode():
                 y = network._conv_stem((x - torch.tensor(m).reshape(1, 3, 1, 1)) / torch.tensor(s).reshape(1, 3, 1, 1))
             found_mean, found_var = y.mean(dim=(0, 2, 3)).numpy(), y.var(dim=(0, 2, 3)).numpy()
-            errors[name] = (np.abs(found_mean - mean)[live].mean(), np.abs(np.log(found_var / var)[live]).mean())
+            errors[name] = (np.abs(found_mean - mean)[live].mean(), np.abs(np.log(found_var[live] / var[live])).mean())
         assert errors["half"][0] < errors["imagenet"][0] and errors["half"][1] < errors["imagenet"][1], (traversal, errors)
     assert NORMALISATION["efficientnet-lite0"] == ((0.5,) * 3, (0.5,) * 3)
 
