@@ -447,7 +447,7 @@ def _tensor_images(torch, images: np.ndarray, mean, std):
     """uint8 (n, H, W, 3) RGB (or (n, H, W) grey) -> normalised float32 tensor (n, 3, H, W)."""
     if images.ndim == 3:
         images = np.repeat(images[..., None], 3, axis=3)
-    x = torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2).to(torch.float32) / 255.0
+    x = torch.from_numpy(np.array(images, np.float32)).permute(0, 3, 1, 2) / 255.0  # a copy: the input may be read-only
     return (x - torch.tensor(mean).reshape(1, 3, 1, 1)) / torch.tensor(std).reshape(1, 3, 1, 1)
 
 

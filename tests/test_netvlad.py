@@ -17,8 +17,8 @@ import pytest
 
 from placebench.adapters.registry import make_adapter
 from placebench.adapters.testing import check_adapter, synthetic_route
-from placebench.algorithms.netvlad import (NORMALISATION, VGG16, NetVLAD, Whitening, efficientnet_lite0,
-                                           netvlad_pool)
+from placebench.algorithms.netvlad import (NORMALISATION, VGG16, NetVLAD, Whitening, assignment_alpha,
+                                           efficientnet_lite0, kmeans, netvlad_pool)
 from placebench.errors import InputError
 
 torch = pytest.importorskip("torch")
@@ -62,6 +62,16 @@ def test_pca_whitening_is_the_hand_computation():
     np.testing.assert_allclose(whitening.apply(np.array([[1.0, 1.0, 1.0]])), [[1 / math.sqrt(10), 3 / math.sqrt(10), 0]],
                                atol=1e-6)
     assert Whitening.fit(vectors, dimensions=3, epsilon=1.0).scales[0] == pytest.approx(1 / math.sqrt(7))
+
+
+def test_kmeans_finds_separated_clusters_and_alpha_weighs_the_nearest_100_times():
+    points = np.array([[0.0], [0.1], [0.2], [10.0], [10.1], [10.2]])
+    centres = kmeans(points, 2, seed=0, iterations=20)
+    np.testing.assert_allclose(np.sort(centres[:, 0]), [0.1, 10.1], atol=1e-12)
+    # one point at 0, centroids at 1 and 3: squared distances 1 and 9, gap 8
+    assert assignment_alpha(np.array([[0.0]]), np.array([[1.0], [3.0]])) == pytest.approx(math.log(100) / 8)
+    with pytest.raises(ValueError, match="at least 3 points"):
+        kmeans(points[:2], 3, seed=0, iterations=5)
 
 
 def _lite0_state():
