@@ -1,5 +1,7 @@
-"""NetVLAD: the contract kit, the pooling layer and the PCA-whitening against hand computations,
-strict weight loading, pytorch-NetVLAD checkpoints, determinism, and real Gardens Point images."""
+"""NetVLAD: the pooling layer and the PCA-whitening against hand computations, strict weight
+loading, pytorch-NetVLAD checkpoints, determinism, and real Gardens Point images. The contract kit
+runs on it in tests/test_adapter_contract.py, with every registered adapter (not twice: it takes
+minutes here)."""
 
 from __future__ import annotations
 
@@ -16,16 +18,12 @@ import numpy as np
 import pytest
 
 from placebench.adapters.registry import make_adapter
-from placebench.adapters.testing import check_adapter, synthetic_route
+from placebench.adapters.testing import synthetic_route
 from placebench.algorithms.netvlad import (NORMALISATION, VGG16, NetVLAD, Whitening, assignment_alpha,
                                            efficientnet_lite0, kmeans, netvlad_pool)
 from placebench.errors import InputError
 
 torch = pytest.importorskip("torch")
-
-
-def test_netvlad_passes_the_contract_kit():
-    check_adapter(NetVLAD)
 
 
 def test_importing_the_module_imports_no_torch():
