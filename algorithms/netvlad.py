@@ -459,7 +459,8 @@ class NetVLAD(DescriptorAdapter):
     label = "NetVLAD"
     Params = NetVLADParams
     variants = {"netvlad": {}, "netvlad-k32": {"clusters": 32}, "netvlad-raw": {"dimensions": None}}
-    input = Input(224, 224, colour=True)
+    #: 224 pixels wide in colour, the height by each source's aspect ratio (224x126 of a 16:9 camera)
+    input = Input(colour=True, source_widths=(224, 224))
     min_size = (32, 32)
     fits = True
 
