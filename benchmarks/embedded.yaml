@@ -30,7 +30,7 @@ protocols:
     fps: native
     step_frames: 90
     offsets: ["1/6", "1/3", "1/2", "2/3", "5/6"]
-adapters: [seqslam, sad, hog, seq(sad), seq(hog)]
+adapters: [seqslam, sad, hog, seq(sad), seq(hog), netvlad, seq(netvlad)]
 experiments:
   sequence-search-under-viewpoint:
     title: A viewpoint-tolerant difference under the sequence search
