@@ -406,20 +406,24 @@ def collect_tables(metrics: list[str | Path], curves: list[str | Path], queries:
 
 def make_report(bench: Benchmark, *, metrics: str, curves: str, queries: str, frames: list[str], out_dir: str | Path,
                 loops: list[str] = (), route_logs: dict[str, str] | None = None,
-                route_counts: str | None = None) -> None:
+                route_counts: str | None = None, models: list[str] = ()) -> None:
     """Render the benchmark's report with its provenance; with ``route_logs``, its route map section
     shows ``route_map.png`` of ``out_dir`` and the counts table ``route_counts``
-    (:func:`draw_route_map`)."""
+    (:func:`draw_route_map`); ``models``: the folders of the fit jobs of its learned components."""
     from placebench.evaluation.stats import BootstrapSettings
     from placebench.provenance import git_commit, package_versions
     from placebench.reporting.report import render_report
 
-    inputs = {}
+    from placebench.reporting.paper import read_models
+
+    inputs, source_fps = {}, {}
     for path in frames:
         table = read_frame_table(path)
         sources = sorted(set(table.source_sha256))
         digest = sources[0] if len(sources) == 1 else f"{len(sources)} files, first {sources[0]}"
         inputs[str(table.recipe.get("source", path))] = digest
+        source_fps.update({name: table.recipe["source_fps"] for name, spec in bench.traversals.items()
+                           if table.recipe.get("source_fps") and _is_source(table.recipe.get("source"), spec)})
     provenance = {
         "benchmark": bench.name,
         "definition": str(bench.source),
@@ -446,7 +450,17 @@ def make_report(bench: Benchmark, *, metrics: str, curves: str, queries: str, fr
             provenance["inputs"][str(path)] = sha256_file(path)
     loop_table = pd.concat([pd.read_parquet(p) for p in loops], ignore_index=True) if loops else None
     render_report(bench, pd.read_parquet(metrics), pd.read_parquet(curves), provenance=provenance, out_dir=out_dir,
-                  loops=loop_table, extra_sections=extra, queries=pd.read_parquet(queries))
+                  loops=loop_table, extra_sections=extra, queries=pd.read_parquet(queries),
+                  models=read_models(models), source_fps=source_fps)
+
+
+def _is_source(source: str | None, traversal: dict) -> bool:
+    """True when a frame table's recipe ``source`` is the traversal's video (its path ends with the
+    definition's relative path)."""
+    if not source or "video" not in traversal:
+        return False
+    tail = Path(traversal["video"]).parts
+    return Path(source).parts[-len(tail):] == tail
 
 
 def draw_route_map(bench: Benchmark, logs: dict[str, str], *, out_figure: str | Path, out_counts: str | Path) -> None:

@@ -341,7 +341,8 @@ def _report(commands) -> None:
                     description="Render the comparison report of the benchmark (report.md, report.html, the "
                                 "leaderboard, the viewpoint test, figures and provenance) into OUT_DIR from its "
                                 "tables, frame tables, loop-closure tables and route map.",
-                    inputs=("definition", "data", "metrics", "curves", "queries", "frames", "loops", "route_counts"))
+                    inputs=("definition", "data", "metrics", "curves", "queries", "frames", "loops", "route_counts",
+                            "models"))
     _definition_arguments(parser)
     for name in ("metrics", "curves", "queries"):
         parser.add_argument(f"--{name}", required=True, type=Path, help=f"the benchmark's {name} table")
@@ -350,6 +351,8 @@ def _report(commands) -> None:
     parser.add_argument("--route-log", action="append", default=[], metavar="NAME=PATH",
                         help="a GPS log of the route map; repeatable")
     parser.add_argument("--route-counts", type=Path, help="the route map's counts table")
+    parser.add_argument("--models", nargs="*", default=[], type=Path, metavar="DIR",
+                        help="the fit jobs' model folders of the learned components (their model.json)")
     parser.add_argument("-o", "--out-dir", required=True, type=Path, metavar="DIR", help="the report's folder")
 
 
@@ -366,7 +369,8 @@ def _run_report(args) -> str:
         raise CommandError("--route-log needs --route-counts (the route map's counts table)")
     bench = load_stage_benchmark(args.definition, args.data)
     make_report(bench, metrics=args.metrics, curves=args.curves, queries=args.queries, frames=args.frames,
-                loops=args.loops, route_logs=logs, route_counts=args.route_counts, out_dir=args.out_dir)
+                loops=args.loops, route_logs=logs, route_counts=args.route_counts, out_dir=args.out_dir,
+                models=args.models)
     return f"report written to {args.out_dir / 'report.md'}"
 
 

@@ -92,3 +92,46 @@ def test_the_frames_a_describe_job_described_are_counted_over_its_windows(tmp_pa
     describe_frames("sad", traversal, out=tmp_path / "f", sides=[(db, ["full", "x0-38"]), (query, ["full", "x26-64"])])
     # full: the union of both sides (10 frames); x0-38: the database's 6; x26-64: the query's 6
     assert described_frames(tmp_path / "f") == 10 + 6 + 6
+
+
+def test_the_fit_job_gives_fit_time_and_memory_and_an_adapter_without_one_is_not_measured(tmp_path):
+    from placebench.reporting.costs import fit_cost
+
+    job = _benchmark_file(tmp_path / "fit.tsv", 12.75, 1480.5)
+    assert fit_cost(job) == {"fit_seconds": 12.75, "fit_peak_memory_mb": 1480.5, "fit_jobs": 1}
+    assert fit_cost(None) == {"fit_seconds": None, "fit_peak_memory_mb": None, "fit_jobs": 0}
+    (tmp_path / "bad.tsv").write_text(HEADER + "slow\t0:00:01\t2\t3\t4\t5\t6\t7\t8\t9\n")
+    with pytest.raises(InputError, match="holds 'slow', not a number") as raised:
+        fit_cost(tmp_path / "bad.tsv")
+    assert "bad.tsv" in str(raised.value)
+
+
+def test_the_cost_record_carries_the_fit_of_each_adapter_that_fits(tmp_path):
+    import json
+
+    import yaml
+    from workflow_helpers import TINY_BENCHMARK
+
+    from placebench.data.frametable import FrameTable, write_frame_table
+    from placebench.protocols.benchmark import load_benchmark
+    from placebench.reporting.costs import measure_costs
+
+    definition = tmp_path / "tiny.yaml"
+    definition.write_text(yaml.safe_dump({k: v for k, v in TINY_BENCHMARK.items() if k != "loop_closure"}))
+    bench = load_benchmark(definition)
+    n = 6
+    query = tmp_path / "query.parquet"
+    write_frame_table(FrameTable(np.zeros((n, 32, 64), np.uint8), np.arange(n), np.zeros(n),
+                                 np.array(["x"] * n, dtype=object)), query)
+    match = _benchmark_file(tmp_path / "match.tsv", 3.0, 200.0)
+    fit = _benchmark_file(tmp_path / "fit.tsv", 40.5, 900.0)
+    runs = {"learned": {"jobs": [match], "queries": [query], "describe": None, "fit": str(fit)},
+            "seqslam": {"jobs": [match], "queries": [query], "describe": None, "fit": None}}
+    measure_costs(bench, runs=json.loads(json.dumps(runs, default=str)), views=2, out=tmp_path / "costs.json")
+    record = json.loads((tmp_path / "costs.json").read_text())
+    assert record["adapters"]["learned"]["fit_seconds"] == 40.5
+    assert record["adapters"]["learned"]["fit_peak_memory_mb"] == 900.0
+    assert record["adapters"]["learned"]["seconds_per_query"] == pytest.approx(3.0 / (n * 2))
+    assert record["adapters"]["seqslam"]["fit_seconds"] is None
+    assert record["adapters"]["seqslam"]["fit_peak_memory_mb"] is None
+    assert record["machine"]["cpu"] == cpu_model()

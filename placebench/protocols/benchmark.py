@@ -80,6 +80,8 @@ class Benchmark:
     """Every view the definition knows by name: the defaults and its own (:mod:`placebench.protocols.views`)."""
     view_sets: dict[str, tuple[str, ...]] = dataclasses.field(default_factory=lambda: dict(DEFAULT_VIEW_SETS))
     """Named groups of views; :data:`~placebench.protocols.views.VIEWPOINT` is the viewpoint test."""
+    tables: dict[str, Any] = dataclasses.field(default_factory=dict)
+    """The report's paper-layout tables' settings (``table2.methods``: :mod:`placebench.reporting.paper`)."""
 
     @property
     def truth(self):
@@ -271,6 +273,7 @@ def load_benchmark(path: str | Path) -> Benchmark:
         training=_training(raw.get("training"), fps=frames["fps"]),
         views=parse_views(raw.get("views")),
         view_sets={**DEFAULT_VIEW_SETS, **{name: tuple(views) for name, views in raw.get("view_sets", {}).items()}},
+        tables=raw.get("tables", {}),
     )
     _check_references(bench)
     _check_training(bench)
@@ -412,6 +415,7 @@ def _check_references(bench: Benchmark) -> None:
         if unlisted:
             raise InputError(path, f"experiment {experiment!r} names adapters not in the benchmark's adapters: "
                                    f"{', '.join(unlisted)}")
+    _check_table2(bench)
     if bench.loop_closure:
         for sequence in bench.loop_closure["sequences"]:
             for traversal in sequence:
@@ -424,3 +428,22 @@ def _check_references(bench: Benchmark) -> None:
                 raise InputError(path, str(exc)) from exc
             if not (isinstance(adapter, DescriptorAdapter) and isinstance(adapter.search, NearestSearch)):
                 raise InputError(path, f"loop_closure adapter {spec!r} is not a single-image (distance) adapter")
+
+
+def _check_table2(bench: Benchmark) -> None:
+    """Table 2's methods are single-image adapters of the benchmark, each named once."""
+    methods = bench.tables.get("table2", {}).get("methods", [])
+    if not methods:
+        return
+    from placebench.reporting.paper import is_single_image
+
+    unlisted = [m for m in methods if m not in bench.adapters]
+    if unlisted:
+        raise InputError(bench.source, f"tables/table2/methods names adapters not in the benchmark's adapters: "
+                                       f"{', '.join(unlisted)}")
+    if len(set(methods)) != len(methods):
+        raise InputError(bench.source, "tables/table2/methods lists the same adapter twice")
+    sequential = [m for m in methods if not is_single_image(m)]
+    if sequential:
+        raise InputError(bench.source, f"tables/table2/methods: {', '.join(sequential)} is not a single-image "
+                                       "(distance) adapter; Table 2 compares single-image methods")

@@ -17,7 +17,11 @@ jobs of the ranked protocol's pairs:
   process is its ``placebench adapter`` command, with its interpreter and libraries);
 - ``descriptor_bytes``: bytes per frame of the features the describe jobs wrote (the first case's
   query traversal, full window: the dtype's size x the values of one row), what the compare
-  stage reads per frame.
+  stage reads per frame;
+- ``fit_seconds`` and ``fit_peak_memory_mb``: wall seconds and peak resident memory of the fit
+  job of the adapter's describer (``benchmark:`` of the fit rule, ``tiles.smk``), once per
+  benchmark on its training data; shared, like the encode time, by every adapter with the same
+  describe stage (``pca`` and ``seq(pca)``); None for an adapter that does not fit.
 
 An adapter that only implements ``match()`` has no describe stage, so neither encode time nor
 descriptor bytes. Every job's time includes starting its process and reading its inputs.
@@ -45,6 +49,8 @@ MEASURES = {
     "seconds_per_query": "time per query (s)",
     "peak_memory_mb": "peak memory (MB)",
     "descriptor_bytes": "descriptor bytes",
+    "fit_seconds": "fit time (s)",
+    "fit_peak_memory_mb": "fit peak memory (MB)",
 }
 _FIELDS = {"s": "wall_s", "max_rss": "max_rss_mb"}
 
@@ -148,6 +154,14 @@ def adapter_cost(jobs: list[str | Path], *, queries: int) -> dict:
     }
 
 
+def fit_cost(job: str | Path | None) -> dict:
+    """``fit_seconds`` and ``fit_peak_memory_mb`` of the fit job whose benchmark file is ``job``;
+    both None when there is none (an adapter that does not fit) or the file lacks the figure."""
+    record = read_job_benchmark(job) if job is not None else {"wall_s": None, "max_rss_mb": None}
+    return {"fit_seconds": record["wall_s"], "fit_peak_memory_mb": record["max_rss_mb"],
+            "fit_jobs": 0 if job is None else 1}
+
+
 def measure_costs(bench, *, runs: dict[str, dict], views: int, out: str | Path) -> None:
     """Write the cost record of ``bench``'s adapters (JSON) to ``out``.
 
@@ -157,7 +171,8 @@ def measure_costs(bench, *, runs: dict[str, dict], views: int, out: str | Path) 
     runs : adapter output name -> ``{"jobs": [benchmark files of its match and tile jobs], "queries":
         [query frame tables of the cases the jobs ran on], "describe": None or {"jobs": [benchmark
         files of its describe jobs], "features": [the folders those jobs wrote], "query_features":
-        a query traversal's features folder}}``; its full window's file gives the descriptor size.
+        a query traversal's features folder}, "fit": None or the benchmark file of its describer's
+        fit job}``; the full window's file of ``query_features`` gives the descriptor size.
     views : views every job computes (its queries are query frames x views).
     """
     from placebench.adapters.features import FULL_WINDOW
@@ -173,7 +188,8 @@ def measure_costs(bench, *, runs: dict[str, dict], views: int, out: str | Path) 
             described = sum(described_frames(folder) for folder in describe["features"])
             record["encode_seconds_per_frame"] = encode_cost(describe["jobs"], frames=described)
             record["descriptor_bytes"] = descriptor_bytes(Path(describe["query_features"]) / f"{FULL_WINDOW}.npy")
+        record.update(fit_cost(run.get("fit")))
         adapters[name] = record
     write_json({"benchmark": bench.name, "protocol": bench.ranked_protocol(), "views": int(views),
                 "machine": this_machine(),
-                "measured_by": "Snakemake benchmark files of the describe, adapter and tile jobs", "adapters": adapters}, out)
+                "measured_by": "Snakemake benchmark files of the fit, describe, adapter and tile jobs", "adapters": adapters}, out)

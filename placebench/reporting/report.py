@@ -545,22 +545,78 @@ def _interval_note(settings: BootstrapSettings) -> str:
 #: one table per alternate-frame protocol (each named after it).
 EXPERIMENT_FIGURES = "experiments"
 PROTOCOL_TABLES = "protocols"
+#: Folder of the tables in Garforth and Webb's layout: ``table2-<protocol>.parquet`` per season-pairs
+#: protocol, ``table3.parquet`` where the benchmark has alternate-frame splits.
+PAPER_TABLES = "paper"
+
+
+def _table2_sections(bench: Benchmark, metrics: pd.DataFrame, *, intervals: Intervals | None, offset_view: str,
+                     offset_text: str, interval_note: str, out_dir: Path) -> list[Section]:
+    """One Table 2 section per protocol of condition pairs, its table written to :data:`PAPER_TABLES`."""
+    from placebench.pipeline import write_table
+    from placebench.reporting.paper import method_groups, table2, table2_display, table2_methods
+
+    groups = method_groups(table2_methods(bench))
+    if not groups:
+        return []
+    several = [method for method, specs in groups.items() if len(specs) > 1]
+    sections = []
+    for name in bench.protocols:
+        protocol = bench.protocol(name)
+        if not protocol.rankable:
+            continue
+        pairs = list(dict.fromkeys(case.pair for case in protocol.cases(bench)))
+        table = table2(metrics, protocol=name, pairs=pairs, view=offset_view, groups=groups, intervals=intervals)
+        write_table(table, out_dir / PAPER_TABLES / f"table2-{name}.parquet")
+        text = (f"Garforth and Webb 2020, Table 2: percentage of the queries that have a correct match whose top-1 "
+                f"match lies within D = 2 positions of the correct match, per condition pair of {name!r} "
+                f"(database-query), database and query crops offset by {offset_text}. One column per method. "
+                + (f"{', '.join(several)}: the best of the variants run ({'; '.join(', '.join(groups[m]) for m in several)}) "
+                   "per pair, as the paper takes the best result across descriptor sizes; the cell names the variant. "
+                   if several else "")
+                + interval_note)
+        sections.append(Section(f"Table 2 layout: {name}", text.strip(), table=table2_display(table)))
+    return sections
+
+
+def _table3_sections(bench: Benchmark, metrics: pd.DataFrame, *, intervals: Intervals | None, labels: dict[str, str],
+                     source_fps: dict[str, float] | None, interval_note: str, out_dir: Path) -> list[Section]:
+    """The Table 3 section of the alternate-frame splits, its table written to :data:`PAPER_TABLES`."""
+    from placebench.pipeline import write_table
+    from placebench.reporting.paper import table3
+
+    table = table3(bench, metrics, intervals=intervals, source_fps=source_fps, labels=labels)
+    if table.empty:
+        return []
+    write_table(table, out_dir / PAPER_TABLES / "table3.parquet")
+    shown = _display(table, percent=True)
+    shown["step (frames)"] = ["n/a" if pd.isna(v) else str(int(v)) for v in table["step (frames)"]]
+    text = ("Garforth and Webb 2020, Table 3: each traversal split into database (frames k·step) and query (frames "
+            "k·step + offset), the offset a fraction of the step; percentage of queries whose top-1 match lies within "
+            "D = 2 database positions of the query's own k, on the full images, for every adapter that ran. The step "
+            "is in frames at the split's rate (native: every source frame). " + interval_note)
+    return [Section("Table 3 layout: alternate-frame split", text.strip(), table=shown)]
 
 
 def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame, *, provenance: dict,
                   out_dir: str | Path, loops: pd.DataFrame | None = None,
-                  extra_sections: list[Section] | None = None, queries: pd.DataFrame | None = None) -> None:
+                  extra_sections: list[Section] | None = None, queries: pd.DataFrame | None = None,
+                  models: dict[str, dict] | None = None, source_fps: dict[str, float] | None = None) -> None:
     """Write ``report.md``, ``report.html``, the tables (CSV and Parquet) and figures into ``out_dir`` (the
     figures of the experiments in its folder :data:`EXPERIMENT_FIGURES`, the tables of alternate-frame
-    protocols in :data:`PROTOCOL_TABLES`; ``comparisons.csv`` with ``queries``).
+    protocols in :data:`PROTOCOL_TABLES`, the tables in the paper's layout in :data:`PAPER_TABLES`;
+    ``comparisons.csv`` with ``queries``).
 
     With ``queries`` (the per-query outcomes) the figures get bootstrap intervals and the leaderboard
-    paired tests, with the benchmark's ``statistics`` settings.
+    paired tests, with the benchmark's ``statistics`` settings. ``models``: describer -> the
+    ``model.json`` provenance of its fit job (:func:`placebench.reporting.paper.read_models`), for the
+    section on what each learned component was trained on. ``source_fps``: traversal -> its video's
+    frame rate, for the step in frames of an alternate split given in seconds at the native rate.
     """
     from placebench.pipeline import write_table
 
     out_dir = Path(out_dir)
-    for folder in (EXPERIMENT_FIGURES, PROTOCOL_TABLES):
+    for folder in (EXPERIMENT_FIGURES, PROTOCOL_TABLES, PAPER_TABLES):
         (out_dir / folder).mkdir(parents=True, exist_ok=True)
     protocol = bench.ranked_protocol()
     settings = BootstrapSettings(**bench.statistics)
@@ -679,15 +735,24 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
         table=_display(lowry_andreasson_table(metrics, protocol=protocol, intervals=intervals,
                                              offset_view=offset.name if offset else OFFSET40), percent=True),
     ))
+    sections += _table2_sections(bench, metrics, intervals=intervals, offset_view=offset.name if offset else OFFSET40,
+                                 offset_text=offset_text, interval_note=interval_note, out_dir=out_dir)
     for name in bench.protocols:
         heading, text, table, own = bench.protocol(name).report_table(bench, metrics, intervals=intervals,
                                                                       interval_note=interval_note)
         sections.append(Section(heading, text, table=_display(table, percent=True) if own else _display(table)))
         if own:
             write_table(table, out_dir / PROTOCOL_TABLES / f"{name}.parquet")
+    sections += _table3_sections(bench, metrics, intervals=intervals, labels=labels, source_fps=source_fps,
+                                 interval_note=interval_note, out_dir=out_dir)
     if loops is not None and not loops.empty:
         sections.append(_loop_section(bench, loops))
     sections.extend(extra_sections or [])
+    if models:
+        from placebench.reporting.paper import trained_on
+
+        trained, trained_text = trained_on(bench, models, labels=labels)
+        sections.append(Section("Trained on", trained_text, table=trained))
     sections.append(Section(
         "Provenance",
         f"git commit {provenance['git_commit']}; benchmark definition {bench.source}; bootstrap and paired tests "

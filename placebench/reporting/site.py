@@ -31,6 +31,11 @@ COST_COLUMNS = {
     "peak_memory_mb": ("peak memory (MB)", 1.0, "{:.0f}"),
     "descriptor_bytes": ("descriptor bytes", 1.0, "{:.0f}"),
 }
+#: Cost columns of the fit stage, shown where an adapter of the leaderboard fits (a learned component).
+FIT_COST_COLUMNS = {
+    "fit_seconds": ("fit time (s)", 1.0, "{:.3g}"),
+    "fit_peak_memory_mb": ("fit peak memory (MB)", 1.0, "{:.0f}"),
+}
 #: Costs the Pareto picture plots accuracy against.
 PARETO_COSTS = ("encode_seconds_per_frame", "descriptor_bytes")
 NOT_MEASURED = "not measured"
@@ -234,6 +239,12 @@ def _cost(merged: dict, adapter: str, key: str) -> float:
     record = merged["origin"][adapter].meta.get("costs", {}).get("adapters", {}).get(adapter, {})
     value = record.get(key)
     return float("nan") if value is None else float(value)
+
+
+def _fits(merged: dict, adapter: str) -> bool:
+    """True when the adapter's cost record has a fit job (its describer learns from training data)."""
+    record = merged["origin"][adapter].meta.get("costs", {}).get("adapters", {}).get(adapter, {})
+    return bool(record.get("fit_jobs"))
 
 
 def _machines(merged: dict, adapters: list[str]) -> dict[str, str]:
@@ -449,8 +460,11 @@ def benchmark_page(name: str, merged: dict, out: Path) -> tuple[pd.DataFrame, di
     shown = board.copy()
     attrs = []
     machines = _machines(merged, list(board["adapter"])) if not board.empty else {}
+    columns = dict(COST_COLUMNS)
+    if not board.empty and any(_fits(merged, a) for a in board["adapter"]):
+        columns.update(FIT_COST_COLUMNS)
     if not board.empty:
-        for key, (label, scale, _) in COST_COLUMNS.items():
+        for key, (label, scale, _) in columns.items():
             shown[label] = [_cost(merged, a, key) * scale for a in board["adapter"]]
         shown["cost machine"] = [machines[a] or NOT_MEASURED for a in board["adapter"]]
         shown.insert(1, "family", [merged["adapters"][a]["family"] for a in board["adapter"]])
@@ -474,9 +488,9 @@ def benchmark_page(name: str, merged: dict, out: Path) -> tuple[pd.DataFrame, di
                 "bootstrap test of AUC-PR against the next rank, Holm-corrected. Click a column to sort by it.</p>")
     body.append("<label>Adapter family: <select class='family-filter' data-table='leaderboard'><option value=''>all"
                 "</option>" + "".join(f"<option value='{e(f)}'>{e(f)}</option>" for f in families) + "</select></label>")
-    cost_labels = [label for label, _, _ in COST_COLUMNS.values()]
+    cost_labels = [label for label, _, _ in columns.values()]
     body.append(_table(shown, table_id="leaderboard", sortable=True, row_attrs=attrs,
-                       formats={label: form for label, _, form in COST_COLUMNS.values()},
+                       formats={label: form for label, _, form in columns.values()},
                        missing=dict.fromkeys(cost_labels, NOT_MEASURED)))
     if not board.empty:
         body.append(_machine_legend(merged, machines))

@@ -135,6 +135,27 @@ properties:
                 type: string
                 pattern: "^[^ >]+ > [^ >]+$"
                 description: "A > B: A's metric is higher; A and B are adapters, or adapter@view"
+  tables:
+    description: the report's tables in the layout of Garforth and Webb 2020 (placebench.reporting.paper)
+    type: object
+    additionalProperties: false
+    properties:
+      table2:
+        description: >
+          Table 2: percentage of correct top-1 matches within D = 2 per condition pair of each
+          season-pairs protocol, under the viewpoint test's offset view, one column per method (an
+          adapter class); a method with several variants here (descriptor sizes) shows, per pair,
+          its best variant and names it
+        type: object
+        additionalProperties: false
+        properties:
+          methods:
+            description: >
+              the single-image adapters of the table, each one of the benchmark's adapters; default:
+              every single-image (distance) adapter of the benchmark, sequence methods left out
+            type: array
+            minItems: 1
+            items: {type: string}
   statistics:
     description: the bootstrap intervals and paired tests of the report (docs/metrics.md)
     type: object

@@ -131,7 +131,8 @@ def cost_runs(wildcards):
     """Per adapter of the benchmark, on the ranked protocol's cases: the benchmark files of its
     match and tile jobs, the cases' query frame tables and, for an adapter with a describe stage,
     the benchmark files of the describe jobs of the cases' traversals (each once), the folders
-    they wrote, and the first case's query features folder (placebench.reporting.costs)."""
+    they wrote, the first case's query features folder and, where its describer fits, the
+    benchmark file of the fit job (placebench.reporting.costs)."""
     bench = BENCHMARKS[wildcards.benchmark]
     protocol = bench.ranked_protocol()
     runs = {}
@@ -154,8 +155,16 @@ def cost_runs(wildcards):
                         describe["jobs"].append(folder.replace("results/features/", "logs/benchmarks/features/", 1)
                                                 + ".tsv")
                 describe["query_features"] = describe["query_features"] or folders[1]
-        runs[name] = {"jobs": jobs, "queries": queries, "describe": describe}
+        runs[name] = {"jobs": jobs, "queries": queries, "describe": describe, "fit": fit_benchmark_file(bench, spec)}
     return runs
+
+
+def fit_benchmark_file(bench, spec):
+    """The benchmark file of the fit job of ``spec``'s describer (``rule fit``); None where it does not fit."""
+    if not (adapter_is_tiled(spec) and describer_fits(describer_spec(spec))):
+        return None
+    model = fitted_model(bench.name, describer_name(spec))
+    return model.replace("results/models/", "logs/benchmarks/models/", 1) + ".tsv"
 
 
 def ranked_view_count(wildcards):
@@ -170,7 +179,9 @@ def cost_inputs(wildcards):
         inputs += [*run["jobs"], *run["queries"]]
         if run["describe"] is not None:
             inputs += [*run["describe"]["jobs"], *run["describe"]["features"]]
-    return inputs
+        if run["fit"] is not None:
+            inputs.append(run["fit"])
+    return list(dict.fromkeys(inputs))
 
 
 def traversal_source(wildcards):
@@ -281,7 +292,15 @@ def report_inputs(wildcards):
         "loops": loop_targets(bench),
         "route_logs": list(route_logs(bench).values()),
         "route_map": [f"{REPORTS}/{bench.name}/route_map.{ext}" for ext in ("png", "parquet")] if route_logs(bench) else [],
+        "models": report_models(bench),
     }
+
+
+def report_models(bench):
+    """The model folders of the benchmark's fitted describers (each once), for the report's 'Trained on'."""
+    fitted = [describer_name(spec) for spec in bench.adapters
+              if adapter_is_tiled(spec) and describer_fits(describer_spec(spec))]
+    return [fitted_model(bench.name, describer) for describer in dict.fromkeys(fitted)]
 
 
 def route_logs(bench):
@@ -309,7 +328,7 @@ def named_log_options(bench, *, option):
 def report_options(wildcards, input):
     """The report stage's lists of inputs and its route map (logs and counts table) where it has one."""
     counts = next((f for f in input.route_map if f.endswith(".parquet")), None)
-    lists = [options([(f"--{name}", input.get(name))]) for name in ("frames", "loops")]
+    lists = [options([(f"--{name}", input.get(name))]) for name in ("frames", "loops", "models")]
     logs = named_log_options(BENCHMARKS[wildcards.benchmark], option="--route-log")
     return " ".join([*lists, logs, options([("--route-counts", counts)])])
 

@@ -12,6 +12,7 @@ rule report:
         figures=multiext(f"{REPORTS}/{{benchmark}}/", "crop_shift.png", "pr.png"),
         experiments=directory(f"{REPORTS}/{{benchmark}}/experiments"),
         protocols=directory(f"{REPORTS}/{{benchmark}}/protocols"),
+        paper=directory(f"{REPORTS}/{{benchmark}}/paper"),
         provenance=f"{REPORTS}/{{benchmark}}/provenance.json",
     params:
         cli=PLACEBENCH,
