@@ -214,3 +214,43 @@ def test_a_run_fits_once_on_the_training_traversal_and_every_describe_job_uses_t
                                rtol=1e-4, atol=1e-4)
     matches = root / "results" / "matches" / "mini" / "seasons" / "summer-winter"
     assert len(list((matches / "pcapixels").glob("*.parquet"))) == len(list((matches / "seq-pcapixels").glob("*.parquet"))) == 7
+    _check_report_and_costs_of_the_fit(root, n_training=len(dusk))
+
+
+def _check_report_and_costs_of_the_fit(root: Path, *, n_training: int) -> None:
+    """The report says what pcapixels was trained on, its fit job's time is in the cost record and
+    the site, and the paper's tables hold the run's own figures."""
+    import pandas as pd
+
+    from placebench.reporting.costs import read_job_benchmark
+
+    report = (root / "reports" / "mini" / "report.md").read_text()
+    trained = report.split("## Trained on")[1].split("\n## ")[0]
+    assert f"dusk ({n_training} frames at 1fps)" in trained and "no query traversal was used for training" in trained
+    assert "| PCA of pixels" in trained and "PCA of pixels, seq(PCA of pixels)" in trained
+    fit_job = read_job_benchmark(root / "logs" / "benchmarks" / "models" / "mini" / "dusk" / "pcapixels.tsv")
+    costs = json.loads((root / "results" / "costs" / "mini.json").read_text())["adapters"]
+    for adapter in ("pcapixels", "seq-pcapixels"):  # seq(pcapixels) describes, so fits, with pcapixels
+        assert costs[adapter]["fit_seconds"] == fit_job["wall_s"] > 0
+        assert costs[adapter]["fit_peak_memory_mb"] == fit_job["max_rss_mb"]
+    assert costs["sad"]["fit_seconds"] is None and costs["sad"]["fit_peak_memory_mb"] is None
+    assert "fit time (s)" in (root / "site" / "mini" / "index.html").read_text()
+    metrics = pd.read_parquet(root / "results" / "tables" / "mini" / "metrics.parquet")
+
+    def figure(protocol, pair, adapter, view):
+        rows = metrics[(metrics["protocol"] == protocol) & (metrics["pair"] == pair) & (metrics["adapter"] == adapter)
+                       & (metrics["view"] == view)]
+        assert len(rows) == 1
+        return 100 * float(rows["top1_within_2"].iloc[0])
+
+    # Table 2: the single-image methods (seqslam and seq(...) search sequences), one variant each
+    table2 = pd.read_parquet(root / "reports" / "mini" / "paper" / "table2-seasons.parquet")
+    assert list(table2["method"]) == ["PCA of pixels", "SAD"] and list(table2["variant"]) == ["pcapixels", "sad"]
+    for row in table2.itertuples():
+        assert row.percent == pytest.approx(figure("seasons", row.pair, row.variant, "offset40"))
+    # Table 3: every adapter on the split of summer at 12 fps, a 3 s step: 36 frames
+    table3 = pd.read_parquet(root / "reports" / "mini" / "paper" / "table3.parquet")
+    assert list(table3["adapter"]) == ["PCA of pixels", "seq(PCA of pixels)", "SAD"]
+    assert set(table3["step (frames)"]) == {36}
+    for row, adapter in zip(table3.to_dict("records"), ("pcapixels", "seq-pcapixels", "sad")):
+        assert row["1/2"] == pytest.approx(figure("alternate", "summer-o1of2", adapter, "full"))
