@@ -150,6 +150,9 @@ def test_costs_are_what_the_runs_measured_and_stay_out_of_the_tables(runs):
     assert [shown for _, shown in _column(page, "leaderboard", "descriptor bytes")] == ["2048"] * 2
     assert [shown for _, shown in _column(page, "leaderboard", "cost machine")] == ["m1", "m1"]
     assert html.escape(record["machine"]["cpu"]) in page
+    # neither adapter fits: the record says so and the leaderboard has no fit columns
+    assert [record["adapters"][a]["fit_seconds"] for a in ("seqslam", "sad")] == [None, None]
+    assert "fit time (s)" not in page and "fit peak memory" not in page
 
 
 def test_merged_bundles_keep_the_machine_of_each_row(runs, tmp_path):
