@@ -226,7 +226,7 @@ def _check_report_and_costs_of_the_fit(root: Path, *, n_training: int) -> None:
 
     report = (root / "reports" / "mini" / "report.md").read_text()
     trained = report.split("## Trained on")[1].split("\n## ")[0]
-    assert f"dusk ({n_training} frames at 1fps)" in trained and "no query traversal was used for training" in trained
+    assert f"dusk of dataset embedded ({n_training} frames at 1fps)" in trained and "no query traversal was used for training" in trained
     assert "| PCA of pixels" in trained and "PCA of pixels, seq(PCA of pixels)" in trained
     fit_job = read_job_benchmark(root / "logs" / "benchmarks" / "models" / "mini" / "dusk" / "pcapixels.tsv")
     costs = json.loads((root / "results" / "costs" / "mini.json").read_text())["adapters"]

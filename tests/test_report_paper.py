@@ -254,11 +254,12 @@ def test_trained_on_names_the_training_traversals_and_frame_counts_of_every_fitt
     fit_adapter("meanfree", [dusk], out=tmp_path / "model")
     labels = {"sad": "SAD", "meanfree": "Mean-free pixels", "seq-meanfree": "seq(Mean-free pixels)"}
     table, text = trained_on(bench, read_models([tmp_path / "model"]), labels=labels)
-    assert table[["learned component", "used by", "training set", "traversal", "rate", "frames"]].to_dict("records") == [
+    columns = ["learned component", "used by", "training set", "dataset", "traversal", "rate", "frames"]
+    assert table[columns].to_dict("records") == [
         {"learned component": "Mean-free pixels", "used by": "Mean-free pixels, seq(Mean-free pixels)",
-         "training set": "evening", "traversal": "dusk", "rate": "1fps", "frames": 17}]
+         "training set": "evening", "dataset": "embedded", "traversal": "dusk", "rate": "1fps", "frames": 17}]
     assert table["frame table"].tolist() == [str(dusk)]
-    assert "evening': dusk (17 frames at 1fps)" in text
+    assert "evening': dusk of dataset embedded (17 frames at 1fps)" in text
     assert "The cases query winter; no query traversal was used for training." in text
     # a model fitted on two tables where the definition names one training traversal is refused
     fit_adapter("meanfree", [dusk, dusk], out=tmp_path / "twice")

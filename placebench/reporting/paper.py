@@ -188,7 +188,7 @@ def read_models(folders: list[str | Path]) -> dict[str, dict]:
 
 def trained_on(bench, models: Mapping[str, dict], *, labels: Mapping[str, str]) -> tuple[pd.DataFrame, str]:
     """(one row per fitted describer and training traversal: the describer, the adapters that use
-    it, the training set, the traversal, its frames and the frame table they came from; a sentence
+    it, the training set, its dataset, the traversal, its frames and the frame table they came from; a sentence
     on the query traversals). The fit job reads the training traversals in the definition's order,
     so ``model.json``'s training entries are matched to them in that order.
 
@@ -200,6 +200,7 @@ def trained_on(bench, models: Mapping[str, dict], *, labels: Mapping[str, str]) 
     from placebench.adapters.features import describer_name
 
     training = bench.training or {"name": "", "traversals": []}
+    dataset = training.get("dataset") or bench.dataset  # training data may come from another dataset
     rows = []
     for describer, record in sorted(models.items()):
         used = [labels.get(a, a) for spec, a in zip(bench.adapters, bench.adapter_outputs)
@@ -211,7 +212,8 @@ def trained_on(bench, models: Mapping[str, dict], *, labels: Mapping[str, str]) 
                                              f"traversal(s) ({', '.join(training['traversals'])})")
         for traversal, entry in zip(training["traversals"], entries):
             rows.append({"learned component": labels.get(describer, describer), "used by": ", ".join(used),
-                         "training set": training["name"], "traversal": traversal, "rate": training.get("rate", ""),
+                         "training set": training["name"], "dataset": dataset, "traversal": traversal,
+                         "rate": training.get("rate", ""),
                          "frames": int(entry["n_frames"]), "frame table": entry["frames"],
                          "pixels sha256": entry["frames_sha256"]})
     queried = sorted({case.query_traversal for case in bench.cases()})
@@ -219,7 +221,8 @@ def trained_on(bench, models: Mapping[str, dict], *, labels: Mapping[str, str]) 
     first = next(iter(models.values()), {})
     total = sum(int(entry["n_frames"]) for entry in first.get("training", []))
     text = (f"Each learned component was fitted once, on the training set {training['name']!r}: "
-            f"{', '.join(training['traversals'])} ({total} frames at {training.get('rate', '')}), and every describe "
+            f"{', '.join(training['traversals'])} of dataset {dataset} ({total} frames at {training.get('rate', '')}), "
+            "and every describe "
             f"job used that model. The cases query {', '.join(queried)}; "
             + ("no query traversal was used for training." if not overlap else
                f"the training traversal(s) {', '.join(overlap)} ARE queried by a case."))
