@@ -4,7 +4,6 @@ frames) and what each learned component was trained on, from its fit job's model
 
 from __future__ import annotations
 
-import json
 import re
 import textwrap
 from pathlib import Path
