@@ -16,6 +16,7 @@ from every described image and 0 from another empty one.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -56,23 +57,31 @@ class VLADParams:
     """Seed of the k-means++ seeding and the subsampling."""
 
 
+@functools.lru_cache(maxsize=8)
+def dense_keypoints(height: int, width: int, step: int) -> tuple[cv2.KeyPoint, ...]:
+    """A grid of keypoints ``step`` pixels apart, 8 pixels from the image's edges, row by row."""
+    margin = 8
+    return tuple(cv2.KeyPoint(float(x), float(y), DENSE_SIZE)
+                 for y in range(margin, height - margin + 1, step)
+                 for x in range(margin, width - margin + 1, step))
+
+
 def sift_descriptors(image: np.ndarray, sift: cv2.SIFT, *, grid_step: int, root: bool) -> np.ndarray:
     """(Root)SIFT descriptors of one grey image, float32 (n, 128), in an order fixed by the
-    keypoints (position, scale, angle) so that sums over them do not depend on OpenCV's threads."""
+    keypoints (the grid's, or position, scale and angle of detected ones) so that sums over them
+    do not depend on OpenCV's threads."""
     image = np.ascontiguousarray(image)
     if grid_step > 0:
-        height, width = image.shape
-        margin = 8
-        points = [cv2.KeyPoint(float(x), float(y), DENSE_SIZE)
-                  for y in range(margin, height - margin + 1, grid_step)
-                  for x in range(margin, width - margin + 1, grid_step)]
-        keypoints, descriptors = sift.compute(image, points) if points else ((), None)
+        points = dense_keypoints(*image.shape, grid_step)
+        _, descriptors = sift.compute(image, points) if points else ((), None)
     else:
         keypoints, descriptors = sift.detectAndCompute(image, None)
+        if descriptors is not None and len(descriptors):
+            keys = np.array([(k.pt[1], k.pt[0], k.size, k.angle, k.octave) for k in keypoints])
+            descriptors = descriptors[np.lexsort(keys.T[::-1])]
     if descriptors is None or len(descriptors) == 0:
         return np.zeros((0, SIFT_LENGTH), np.float32)
-    keys = np.array([(k.pt[1], k.pt[0], k.size, k.angle, k.octave) for k in keypoints])
-    descriptors = descriptors[np.lexsort(keys.T[::-1])].astype(np.float32)
+    descriptors = np.asarray(descriptors, np.float32)
     descriptors = descriptors[descriptors.sum(axis=1) > 0]
     return root_sift(descriptors) if root else descriptors
 
@@ -80,8 +89,8 @@ def sift_descriptors(image: np.ndarray, sift: cv2.SIFT, *, grid_step: int, root:
 def root_sift(descriptors: np.ndarray) -> np.ndarray:
     """RootSIFT of non-negative SIFT descriptors (n, 128) of positive sum: each L1-normalised,
     then square-rooted (so of unit L2 norm), float32 (n, 128)."""
-    descriptors = np.asarray(descriptors, np.float64)
-    return np.sqrt(descriptors / descriptors.sum(axis=1, keepdims=True)).astype(np.float32)
+    descriptors = np.asarray(descriptors, np.float32)
+    return np.sqrt(descriptors / descriptors.sum(axis=1, keepdims=True))
 
 
 def nearest_centre(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
@@ -97,7 +106,7 @@ def sums_by_label(values: np.ndarray, labels: np.ndarray, k: int) -> np.ndarray:
     present, starts = np.unique(labels[order], return_index=True)
     sums = np.zeros((k, values.shape[1]), np.float64)
     if len(order):
-        sums[present] = np.add.reduceat(values[order].astype(np.float64), starts, axis=0)
+        sums[present] = np.add.reduceat(values[order], starts, axis=0, dtype=np.float64)
     return sums
 
 
@@ -139,7 +148,8 @@ def vlad_vector(descriptors: np.ndarray, centres: np.ndarray, *, intra_normalise
     if len(descriptors) == 0:
         return np.zeros(k * dim, np.float32)
     labels = nearest_centre(descriptors, centres)
-    residuals = sums_by_label(descriptors.astype(np.float64) - centres[labels], labels, k)
+    counts = np.bincount(labels, minlength=k)
+    residuals = sums_by_label(descriptors, labels, k) - counts[:, None] * centres.astype(np.float64)
     if intra_normalise:
         norms = np.linalg.norm(residuals, axis=1, keepdims=True)
         residuals = np.divide(residuals, norms, out=np.zeros_like(residuals), where=norms > 0)
