@@ -189,3 +189,18 @@ def test_on_gardens_point_left_and_right_by_day_match_better_than_chance(gardens
     assert significant, f"day_left -> day_right: only {fraction:.1%} of top-1 matches within 2 frames"
     night_distances = adapter.compare(right, night, n_db=200)
     assert night_distances.shape == (200, 200) and np.all((night_distances >= 0) & (night_distances <= 2))
+
+
+def test_the_words_do_not_depend_on_opencv_threads(fitted):
+    import cv2
+
+    images = training_images(height=360, width=640, n=3)
+    previous = cv2.getNumThreads()
+    try:
+        described = []
+        for threads in (1, 2):
+            cv2.setNumThreads(threads)
+            described.append(fitted.describe(images))
+    finally:
+        cv2.setNumThreads(previous)
+    assert described[0].tobytes() == described[1].tobytes()

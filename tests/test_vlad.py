@@ -128,3 +128,20 @@ def test_on_gardens_point_left_and_right_by_day_match_better_than_chance(shared_
     assert significant, f"day_left -> day_right: only {fraction:.1%} of top-1 matches within 2 frames"
     night_distances = adapter.compare(right, night, n_db=200)
     assert night_distances.shape == (200, 200) and np.all((night_distances >= 0) & (night_distances <= 4 + 1e-5))
+
+
+@pytest.mark.parametrize("grid_step", [8, 0], ids=["dense", "detected"])
+def test_the_descriptors_do_not_depend_on_opencv_threads(training, grid_step):
+    import cv2
+
+    adapter = VLAD(clusters=16, grid_step=grid_step, max_training_descriptors=20_000, iterations=5)
+    previous = cv2.getNumThreads()
+    try:
+        runs = []
+        for threads in (1, 2):
+            cv2.setNumThreads(threads)
+            adapter.fit(training[:6])
+            runs.append((adapter.fitted_model()["centres"], adapter.describe(training[6:9])))
+    finally:
+        cv2.setNumThreads(previous)
+    assert runs[0][0].tobytes() == runs[1][0].tobytes() and runs[0][1].tobytes() == runs[1][1].tobytes()

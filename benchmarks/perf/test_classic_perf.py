@@ -5,12 +5,13 @@
 Targets: BoW >= 50 frames/s, VLAD >= 20 frames/s. The frames are Gardens Point day_right resized
 to 640x360 when ``../shared`` is present (the model fitted on day_left), else the contract kit's
 synthetic route (the model fitted on its training route). Each result records the frames, the
-frames per second and the descriptor's size in bytes.
+frames per second, the descriptor's size in bytes and the time the fit took.
 """
 
 from __future__ import annotations
 
 import platform
+import time
 from pathlib import Path
 
 import cv2
@@ -47,13 +48,16 @@ def test_encoding_speed(benchmark, frames, cls):
     cv2.setNumThreads(THREADS)
     try:
         adapter = cls()
+        start = time.perf_counter()
         adapter.fit(frames["training"])
+        fit_s = time.perf_counter() - start
         images = frames["encoded"]
         rows = benchmark.pedantic(adapter.describe, args=(images,), rounds=3, iterations=1, warmup_rounds=1)
     finally:
         cv2.setNumThreads(previous)
     per_s = len(images) / benchmark.stats.stats.mean
-    benchmark.extra_info.update(frames=len(images), frames_per_s=per_s, source=frames["source"],
+    benchmark.extra_info.update(frames=len(images), frames_per_s=per_s, source=frames["source"], fit_s=fit_s,
+                                training_frames=len(frames["training"]),
                                 descriptor_bytes=int(rows[0].nbytes), threads=THREADS,
                                 machine=platform.processor() or platform.machine())
     assert np.isfinite(rows).all()
