@@ -314,13 +314,66 @@ def nearest_matches(distances: np.ndarray, *, depth: int = RANKING_DEPTH) -> Mat
     """Best database row per query column; the score is that distance (ties take the first row),
     with the ``depth`` best rows per query (fewer if the database is smaller) as the ranking.
 
+    The ranking of a query is the first ``depth`` rows of a stable sort of its column: the
+    smallest distances, equal distances in row order, NaN last. Blocks of at most
+    :data:`SEARCH_COLUMNS` columns are searched (:func:`nearest_rows`) on the kernel threads
+    (``PLACEBENCH_THREADS``), each in time linear in the rows.
+
     Parameters
     ----------
     distances : ndarray, shape (n, m), rows database, columns query.
     """
-    if distances.shape[0] == 0:
+    if distances.ndim != 2:
+        raise ValueError(f"distances must be a matrix (n, m), got shape {distances.shape}")
+    n, m = distances.shape
+    if n == 0:
         raise ValueError("no database images to match against")
-    ranking = np.argsort(distances, axis=0, kind="stable")[:depth].T.astype(np.int64)
+    from placebench.adapters.seqslam.kernels import run_parallel, split_range, thread_count
+
+    k = min(depth, n)
+    parts = max(-(-m // SEARCH_COLUMNS), thread_count() if n * m >= PARALLEL_SEARCH else 1)
+    columns = split_range(m, parts)
+    found = run_parallel(lambda start, stop: nearest_rows(distances[:, start:stop], k=k), columns)
+    ranking = np.concatenate(found) if found else np.empty((0, k), np.int64)
     best = ranking[:, 0].copy()
-    score = distances[best, np.arange(distances.shape[1])].astype(np.float64)
+    score = distances[best, np.arange(m)].astype(np.float64)
     return Matches(matched_db_index=best, score=score, ranking=ranking)
+
+
+#: Query columns :func:`nearest_matches` searches at once, at most.
+SEARCH_COLUMNS = 1024
+#: Distances from which :func:`nearest_matches` searches blocks of columns on parallel threads.
+PARALLEL_SEARCH = 1 << 20
+#: Rows whose distances bound each column's k-th smallest distance from above in :func:`nearest_rows`.
+SAMPLE_ROWS = 2048
+
+
+def nearest_rows(strip: np.ndarray, *, k: int, sample_rows: int = SAMPLE_ROWS) -> np.ndarray:
+    """The first ``k`` rows of a stable sort of each column of ``strip``.
+
+    The k-th smallest distance of a column is at most the k-th smallest of a sample of its rows
+    (every ``n // sample_rows``-th); only the rows at or under that bound are sorted, by distance
+    and then by row. A column with fewer than k rows under it (NaN in the sample) is sorted whole.
+
+    Parameters
+    ----------
+    strip : ndarray, shape (n, b), with ``1 <= k <= n``.
+
+    Returns
+    -------
+    ndarray of int64, shape (b, k): row indices, nearest first.
+    """
+    n, b = strip.shape
+    sample = strip[::max(1, n // max(sample_rows, k))]
+    bound = np.partition(sample, k - 1, axis=0)[k - 1]
+    rows, cols = np.nonzero(strip <= bound)
+    # rows come in increasing order: a stable sort by distance keeps equal distances in row order
+    by_distance = np.argsort(strip[rows, cols], kind="stable")
+    order = by_distance[np.argsort(cols[by_distance].astype(np.int16 if b < 2 ** 15 else np.int64), kind="stable")]
+    counts = np.bincount(cols, minlength=b)
+    found = np.empty((b, k), np.int64)
+    enough = counts >= k
+    found[enough] = rows[order[(np.cumsum(counts) - counts)[enough, None] + np.arange(k)]]
+    for col in np.flatnonzero(~enough):  # fewer than k rows under the bound (NaN in the sample)
+        found[col] = np.argsort(strip[:, col], kind="stable")[:k]
+    return found
