@@ -13,13 +13,16 @@ import pytest
 from tile_helpers import differing_tables, executed_outputs, make_mini_project, set_tile_size, table_files
 from workflow_helpers import REPO, run_snakemake
 
-from placebench.adapters import DistanceAdapter, Matcher, Matches
+from placebench.adapters import DescriptorAdapter, DistanceAdapter, Matcher, Matches
+from placebench.adapters import tiles
+from placebench.adapters.distances import squared_euclidean
+from placebench.adapters.features import Features
 from placebench.adapters.registry import make_adapter
 from placebench.adapters.testing import synthetic_route
-from placebench.errors import InputError
+from placebench.errors import AdapterError, InputError
 from placebench.adapters.tiles import (
-    FAIL_ENV, TileGrid, blocks, compute_tile, is_tiled, match_case, plan_tiles, read_case_plan, tile_files,
-    write_tile, write_tile_plan,
+    FAIL_ENV, TileGrid, blocks, compute_tile, describe_case, is_tiled, match_case, match_case_features, plan_tiles,
+    read_case_plan, tile_files, write_tile, write_tile_plan,
 )
 from placebench.protocols.views import VIEWS, apply_view
 
@@ -145,6 +148,84 @@ def test_matches_from_tiles_equal_the_whole_case_bit_for_bit(spec):
             assert np.array_equal(tiled[view].matched_db_index, whole[view].matched_db_index), (size, view)
             assert tiled[view].score.tobytes() == whole[view].score.tobytes(), (size, view)
     assert (whole["full"].matched_db_index >= 0).sum() >= len(QUERY) // 2  # a real matching, not all unmatched
+
+
+class Projection(DescriptorAdapter):
+    """A descriptor adapter: each image projected on 128 fixed random directions, L2-normalised and
+    quantised to integers of -32..32, compared by squared Euclidean distance. Its distances are
+    exact in float32 however the blocks are cut (BLAS rounds a product of float descriptors
+    differently in a product of another shape), so a test of the search sees the search alone."""
+
+    name, label, variants, Params = "projection", "Projection", {"projection": {}}, NoParams
+
+    def describe(self, images):
+        flat = images.reshape(len(images), -1).astype(np.float32)
+        descriptors = flat @ np.random.default_rng(5).standard_normal((flat.shape[1], 128)).astype(np.float32)
+        return np.round(32 * descriptors / np.linalg.norm(descriptors, axis=1, keepdims=True))
+
+    def compare(self, db_features, query_features, *, n_db):
+        return squared_euclidean(db_features, query_features)
+
+
+def _features_of(adapter, db, query):
+    """The case's features as the match job reads them, and the views the adapter cannot match."""
+    found = describe_case(adapter, db, query, views=VIEWS)
+    features = {name: (Features(None, "too small", {}),) * 2 if pair is None
+                else (Features(pair[0], None, {}), Features(pair[1], None, {})) for name, pair in found.items()}
+    return features, [name for name, pair in found.items() if pair is None]
+
+
+LONG_DB = synthetic_route(140, seed=4)
+LONG_QUERY = np.clip(synthetic_route(140, seed=4)[::-1].astype(np.int16) - 7, 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("spec", ["sad", "hog", "projection"])
+@pytest.mark.parametrize("db, query", [(DB, QUERY), (QUERY, DB), (LONG_DB, LONG_QUERY)], ids=["23x19", "19x23", "140x140"])
+def test_matches_from_features_strip_by_strip_equal_the_tiles_byte_for_byte(spec, db, query, monkeypatch):
+    adapter = Projection() if spec == "projection" else make_adapter(spec)
+    features, skip = _features_of(adapter, db, query)
+    one_tile = plan_tiles(len(db), len(query), size=512)
+    # the matches of a case of one tile, the whole distance matrix computed and searched at once
+    expected = match_case(adapter, db, query, plan=one_tile, views=VIEWS, skip=skip)
+    for columns in (1, 7, 64, 1024):  # strips of one query, of several, the whole case
+        monkeypatch.setattr(tiles, "STRIP_COLUMNS", columns)
+        found = match_case_features(adapter, features, plan=one_tile, views=VIEWS, skip=skip)
+        assert list(found) == list(expected)
+        for view in expected:
+            for field in ("matched_db_index", "score", "ranking"):
+                assert getattr(found[view], field).tobytes() == getattr(expected[view], field).tobytes(), (columns, view)
+    assert (expected["full"].matched_db_index == found["full"].matched_db_index).all()
+    if len(db) == len(query) == 140:  # the reversed route: query i is database frame 139 - i
+        assert (expected["full"].matched_db_index == np.arange(139, -1, -1)).mean() >= 0.9
+
+
+def test_matches_from_features_never_hold_the_whole_distance_matrix(monkeypatch):
+    adapter = Projection()
+    features, skip = _features_of(adapter, LONG_DB, LONG_QUERY)
+    shapes = []
+    compare = adapter.compare
+    monkeypatch.setattr(adapter, "compare", lambda db, query, *, n_db: shapes.append((len(db), len(query))) or
+                        compare(db, query, n_db=n_db))
+    monkeypatch.setattr(tiles, "STRIP_COLUMNS", 64)
+    match_case_features(adapter, {"full": features["full"]}, plan=plan_tiles(140, 140, size=512), views=["full"])
+    # 140 queries in strips of at most 64: three strips of the whole database, of 47, 46 and 47
+    # queries (at 140 * 1/3 and 140 * 2/3, rounded), each with its spot check of 4 x 4 pairs
+    assert shapes == [(140, 47), (4, 4), (140, 46), (4, 4), (140, 47), (4, 4)]
+
+
+def test_a_strip_that_breaks_the_contract_names_the_adapter_the_case_and_the_view(monkeypatch):
+    class Broken(Projection):
+        def compare(self, db_features, query_features, *, n_db):
+            distances = squared_euclidean(db_features, query_features)
+            distances[-1, -1] = np.nan
+            return distances
+
+    adapter = Broken()
+    features, _ = _features_of(adapter, LONG_DB, LONG_QUERY)
+    monkeypatch.setattr(tiles, "STRIP_COLUMNS", 64)
+    with pytest.raises(AdapterError, match=r"adapter 'broken-label' \(case c1, view full\).*non-finite.*database 139, query 46"):
+        match_case_features(adapter, features, plan=plan_tiles(140, 140, size=512), views=["full"],
+                            label="broken-label", case="c1")
 
 
 def test_tile_files_give_the_same_matches_as_tiles_in_memory(tmp_path):

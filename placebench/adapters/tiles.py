@@ -15,7 +15,9 @@ match step then reads the tiles a column strip at a time, by the adapter's decla
   column strip with the ``ds/2`` query columns on either side (read from the neighbouring strips).
 
 Every step works on exact blocks of what the whole-matrix computation does, so the matches do not
-depend on the tile size. Adapters that only implement ``match()`` cannot be tiled and run as one job.
+depend on the tile size. A case matched from its features without tile jobs is not held whole
+either: an adapter with the nearest search compares the database against a strip of queries at a
+time and searches it (:func:`nearest_features`). Adapters that only implement ``match()`` cannot be tiled and run as one job.
 A descriptor adapter is tiled on the contract that a frame's features depend on its image alone
 and the distance of a pair on that pair alone.
 """
@@ -32,7 +34,9 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
-from placebench.adapters import RANKING_DEPTH, DescriptorAdapter, Matches, Matcher, SequenceSearch, nearest_matches
+from placebench.adapters import (
+    RANKING_DEPTH, DescriptorAdapter, Matches, Matcher, NearestSearch, SequenceSearch, nearest_matches,
+)
 from placebench.adapters.seqslam.search import SequenceParams
 from placebench.atomic import atomic_path, write_json
 from placebench.errors import InputError
@@ -457,14 +461,66 @@ def case_features(*, features: tuple[str | Path, str | Path], frames: tuple[str 
 def match_case_features(adapter: Matcher, features: Mapping[str, tuple], *, plan: TilePlan,
                         views: Sequence[str | View], skip: Sequence[str] = (), label: str | None = None,
                         case: str | None = None) -> dict[str, Matches]:
-    """Matches of a tiled adapter for every view not in ``skip``, every tile computed here from the
-    case's features (a case of one tile, whose match job needs no tile jobs)."""
+    """Matches of a tiled adapter for every view not in ``skip``, from the case's features (a case
+    whose match job needs no tile jobs).
+
+    An adapter with the nearest search compares the whole database against
+    :data:`STRIP_COLUMNS` queries at a time and searches that strip (:func:`nearest_features`), so
+    the case's whole distance matrix is never held; the sequence search computes every tile here.
+    """
+    names = [name for name in map(view_name, views) if name not in skip]
+    if isinstance(_descriptor_adapter(adapter).search, NearestSearch):
+        return {name: nearest_features(adapter, features[name], plan=plan, label=label, case=case, view=name)
+                for name in names}
     arrays = {(r, c): compare_tile(adapter, feature_blocks(features, plan=plan, row=r, col=c), plan=plan, row=r,
                                    col=c, label=label, case=case)
               for r, c in plan.tiles}
     grid = TileGrid(plan, arrays)
     return {name: match_tiles(adapter, grid, view=k) for k, name in enumerate(map(view_name, views))
             if name not in skip}
+
+
+#: Query columns of the distance strip :func:`nearest_features` holds at a time.
+STRIP_COLUMNS = 1024
+
+
+def nearest_features(adapter: Matcher, pair: tuple, *, plan: TilePlan, label: str | None = None,
+                     case: str | None = None, view: str | None = None) -> Matches:
+    """The nearest search of one view from its features (database, query), in strips of at most
+    :data:`STRIP_COLUMNS` queries, of equal widths: the matches the tiles give, without the tiles.
+
+    Every strip the adapter's compare returns is checked as a tile is
+    (:func:`~placebench.adapters.validation.check_distance_matrix`,
+    :func:`~placebench.adapters.validation.check_reproducible`) and searched in float32, as a tile
+    holds it. Peak memory: the features and one (n_db, STRIP_COLUMNS) strip with its search.
+    """
+    from placebench.adapters.features import not_run_reason
+    from placebench.adapters.seqslam.kernels import split_range
+
+    adapter = _descriptor_adapter(adapter)
+    if not_run_reason(pair):
+        raise ValueError(f"view {view} has no features to match ({not_run_reason(pair)})")
+    db_features, query_features = (read_only(side.rows) for side in pair)
+    if (len(db_features), len(query_features)) != (plan.n_db, plan.n_query):
+        raise ValueError(f"the case needs {plan.n_db} x {plan.n_query} feature rows, "
+                         f"got {len(db_features)} x {len(query_features)} for view {view}")
+    with guard(label or adapter.name, case=case):
+        adapter.check_parameters()
+    matched = np.full(plan.n_query, -1, np.int64)
+    score = np.full(plan.n_query, np.nan)
+    if plan.n_db == 0:
+        return Matches(matched, score)
+    ranking = np.empty((plan.n_query, min(RANKING_DEPTH, plan.n_db)), np.int64)
+    compare = partial(adapter.compare, n_db=plan.n_db)
+    for c, d in split_range(plan.n_query, -(-plan.n_query // STRIP_COLUMNS)):
+        with guard(label or adapter.name, case=case, view=view):
+            query_block = query_features[c:d]
+            distances = check_distance_matrix(compare(db_features, query_block), n_db=plan.n_db, n_query=d - c)
+            check_reproducible(compare, db_features, query_block, distances)
+        found = nearest_matches(distances.astype(np.float32, copy=False))
+        del distances
+        matched[c:d], score[c:d], ranking[c:d] = found.matched_db_index, found.score, found.ranking
+    return Matches(matched, score, ranking=ranking)
 
 
 def run_tile(adapter_spec: str, *, plan: str | Path, features: tuple[str | Path, str | Path],
