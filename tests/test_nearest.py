@@ -33,14 +33,6 @@ def test_the_ranking_is_the_stable_sort_of_each_column_with_ties_in_row_order(di
     assert np.array_equal(found.score, distances[expected[:, 0], np.arange(distances.shape[1])])
 
 
-@settings(max_examples=300, deadline=None)
-@given(distances=tied, depth=st.integers(1, 30), sample_rows=st.integers(1, 8))
-def test_a_bound_from_a_few_sampled_rows_still_finds_the_k_nearest(distances, depth, sample_rows):
-    # a sample of every n // sample_rows-th row: its K-th smallest is above the column's, often far above
-    k = min(depth, len(distances))
-    assert np.array_equal(nearest_rows(distances, k=k, sample_rows=sample_rows), stable_ranking(distances, k))
-
-
 def test_a_database_smaller_than_the_depth_is_ranked_whole():
     distances = np.array([[2, 0], [1, 0], [2, 5]], np.float32)
     found = nearest_matches(distances)
@@ -49,14 +41,15 @@ def test_a_database_smaller_than_the_depth_is_ranked_whole():
     assert found.score.tolist() == [1.0, 0.0]
 
 
-def test_sorted_columns_that_defeat_the_sample_are_searched_exactly():
-    # every sampled row (0, 8, 16, ...) is far from the nearest rows, which lie between them
-    n = 64
-    distances = np.tile(np.arange(n, 0, -1, dtype=np.float32)[:, None], (1, 3))
-    distances[1::8] = 0.5
-    k = 5
-    found = nearest_rows(distances, k=k, sample_rows=8)
-    assert found.tolist() == [[1, 9, 17, 25, 33]] * 3
+def test_rows_under_the_bound_of_the_groups_are_all_searched():
+    # k = 4 groups of rows by index modulo 4; group 0 (rows 0, 4, 8, ...) holds the 8 nearest rows,
+    # the other groups' minima are 53, 52 and 51 (rows 97, 98, 99): the bound, 53, lets in far rows
+    distances = np.arange(100, 0, -1, dtype=np.float32)[:, None] + 50
+    distances[0:32:4] = 1.0
+    distances[[12, 20]] = 0.5
+    found = nearest_rows(np.tile(distances, (1, 3)), k=4)
+    # 0.5 at rows 12 and 20, then the 1.0 rows in row order
+    assert found.tolist() == [[12, 20, 0, 4]] * 3
 
 
 def test_nan_distances_come_last_as_in_a_stable_sort():
@@ -65,9 +58,8 @@ def test_nan_distances_come_last_as_in_a_stable_sort():
     distances[:, 1] = np.arange(30)
     distances[::3, 2] = 4.0
     distances[5, 3] = 0.0
-    for sample_rows in (1, 4, 30):
-        assert np.array_equal(nearest_rows(distances, k=RANKING_DEPTH, sample_rows=sample_rows),
-                              stable_ranking(distances, RANKING_DEPTH))
+    for k in (1, 4, RANKING_DEPTH, 30):  # groups of NaN only, for k of 4 or more
+        assert np.array_equal(nearest_rows(distances, k=k), stable_ranking(distances, k))
     assert nearest_matches(distances).matched_db_index.tolist() == [7, 0, 0, 5]
 
 

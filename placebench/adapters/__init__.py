@@ -344,16 +344,13 @@ def nearest_matches(distances: np.ndarray, *, depth: int = RANKING_DEPTH) -> Mat
 SEARCH_COLUMNS = 1024
 #: Distances from which :func:`nearest_matches` searches blocks of columns on parallel threads.
 PARALLEL_SEARCH = 1 << 20
-#: Rows whose distances bound each column's k-th smallest distance from above in :func:`nearest_rows`.
-SAMPLE_ROWS = 2048
-
-
-def nearest_rows(strip: np.ndarray, *, k: int, sample_rows: int = SAMPLE_ROWS) -> np.ndarray:
+def nearest_rows(strip: np.ndarray, *, k: int) -> np.ndarray:
     """The first ``k`` rows of a stable sort of each column of ``strip``.
 
-    The k-th smallest distance of a column is at most the k-th smallest of a sample of its rows
-    (every ``n // sample_rows``-th); only the rows at or under that bound are sorted, by distance
-    and then by row. A column with fewer than k rows under it (NaN in the sample) is sorted whole.
+    The rows of a column fall into k groups by their index modulo k; the largest of the groups'
+    minima bounds the column's k-th smallest distance from above, and only the rows at or under
+    that bound are sorted, by distance and then by row. A column with fewer than k rows under it
+    (a group of NaN only) is sorted whole.
 
     Parameters
     ----------
@@ -364,9 +361,8 @@ def nearest_rows(strip: np.ndarray, *, k: int, sample_rows: int = SAMPLE_ROWS) -
     ndarray of int64, shape (b, k): row indices, nearest first.
     """
     n, b = strip.shape
-    sample = strip[::max(1, n // max(sample_rows, k))]
-    bound = np.partition(sample, k - 1, axis=0)[k - 1]
-    rows, cols = np.nonzero(strip <= bound)
+    bound = np.fmin.reduce(strip[:n - n % k].reshape(n // k, k, b), axis=0).max(axis=0)
+    rows, cols = np.divmod(np.flatnonzero(strip <= bound), b)  # of a 1-D array: many times faster
     # rows come in increasing order: a stable sort by distance keeps equal distances in row order
     by_distance = np.argsort(strip[rows, cols], kind="stable")
     order = by_distance[np.argsort(cols[by_distance].astype(np.int16 if b < 2 ** 15 else np.int64), kind="stable")]
@@ -374,6 +370,6 @@ def nearest_rows(strip: np.ndarray, *, k: int, sample_rows: int = SAMPLE_ROWS) -
     found = np.empty((b, k), np.int64)
     enough = counts >= k
     found[enough] = rows[order[(np.cumsum(counts) - counts)[enough, None] + np.arange(k)]]
-    for col in np.flatnonzero(~enough):  # fewer than k rows under the bound (NaN in the sample)
+    for col in np.flatnonzero(~enough):  # fewer than k rows under the bound: NaN
         found[col] = np.argsort(strip[:, col], kind="stable")[:k]
     return found
