@@ -17,7 +17,8 @@ match step then reads the tiles a column strip at a time, by the adapter's decla
 Every step works on exact blocks of what the whole-matrix computation does, so the matches do not
 depend on the tile size. A case matched from its features without tile jobs is not held whole
 either: an adapter with the nearest search compares the database against a strip of queries at a
-time and searches it (:func:`nearest_features`). Adapters that only implement ``match()`` cannot be tiled and run as one job.
+time and searches it (:func:`nearest_features`). Adapters that only implement ``match()`` cannot
+be tiled and run as one job.
 A descriptor adapter is tiled on the contract that a frame's features depend on its image alone
 and the distance of a pair on that pair alone.
 """
@@ -468,10 +469,9 @@ def match_case_features(adapter: Matcher, features: Mapping[str, tuple], *, plan
     :data:`STRIP_COLUMNS` queries at a time and searches that strip (:func:`nearest_features`), so
     the case's whole distance matrix is never held; the sequence search computes every tile here.
     """
-    names = [name for name in map(view_name, views) if name not in skip]
     if isinstance(_descriptor_adapter(adapter).search, NearestSearch):
         return {name: nearest_features(adapter, features[name], plan=plan, label=label, case=case, view=name)
-                for name in names}
+                for name in map(view_name, views) if name not in skip}
     arrays = {(r, c): compare_tile(adapter, feature_blocks(features, plan=plan, row=r, col=c), plan=plan, row=r,
                                    col=c, label=label, case=case)
               for r, c in plan.tiles}
@@ -518,7 +518,7 @@ def nearest_features(adapter: Matcher, pair: tuple, *, plan: TilePlan, label: st
             distances = check_distance_matrix(compare(db_features, query_block), n_db=plan.n_db, n_query=d - c)
             check_reproducible(compare, db_features, query_block, distances)
         found = nearest_matches(distances.astype(np.float32, copy=False))
-        del distances
+        del distances  # before the next strip is computed
         matched[c:d], score[c:d], ranking[c:d] = found.matched_db_index, found.score, found.ranking
     return Matches(matched, score, ranking=ranking)
 
