@@ -8,7 +8,9 @@ cores, run with 2 threads for BLAS and for placebench::
     OPENBLAS_NUM_THREADS=2 PLACEBENCH_THREADS=2 pytest benchmarks/perf/test_matching_perf.py \\
         --benchmark-json=.benchmarks/matching.json
 
-The peak memory is measured in a process of its own (its peak resident set, from ``getrusage``).
+The peak memory is measured in a process of its own (its peak resident set, from ``getrusage``),
+with the wall and CPU time of its one match (the CPU time says what the wall time would be on
+an idle machine when other work shares the cores).
 """
 
 from __future__ import annotations
@@ -103,12 +105,16 @@ import json, resource, sys, time
 sys.path.insert(0, {here!r})
 from test_matching_perf import FULL_SCALE, descriptors, match
 db, query = descriptors(FULL_SCALE)
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+def cpu():
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+before, cpu_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, cpu()
 start = time.perf_counter()
 found = match(db, query)
 seconds = time.perf_counter() - start
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-print(json.dumps({{"seconds": seconds, "peak_bytes": peak, "peak_before_match_bytes": before,
+print(json.dumps({{"seconds": seconds, "cpu_s": cpu() - cpu_before, "peak_bytes": peak,
+                  "peak_before_match_bytes": before,
                   "correct": float((found.matched_db_index == range(len(query))).mean())}}))
 """
 
