@@ -8,7 +8,7 @@ cores, run with 2 threads for BLAS and for placebench::
     OPENBLAS_NUM_THREADS=2 PLACEBENCH_THREADS=2 pytest benchmarks/perf/test_matching_perf.py \\
         --benchmark-json=.benchmarks/matching.json
 
-The peak memory is measured in a process of its own (its peak resident set, from ``getrusage``),
+The peak memory is measured in a process of its own (its peak resident set, ``VmHWM``),
 with the wall and CPU time of its one match (the CPU time says what the wall time would be on
 an idle machine when other work shares the cores).
 """
@@ -108,11 +108,14 @@ db, query = descriptors(FULL_SCALE)
 def cpu():
     usage = resource.getrusage(resource.RUSAGE_SELF)
     return usage.ru_utime + usage.ru_stime
-before, cpu_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, cpu()
+def peak_rss():  # VmHWM: this process's own peak (ru_maxrss also counts the parent's at the fork)
+    line = next(line for line in open("/proc/self/status") if line.startswith("VmHWM:"))
+    return int(line.split()[1]) * 1024
+before, cpu_before = peak_rss(), cpu()
 start = time.perf_counter()
 found = match(db, query)
 seconds = time.perf_counter() - start
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+peak = peak_rss()
 print(json.dumps({{"seconds": seconds, "cpu_s": cpu() - cpu_before, "peak_bytes": peak,
                   "peak_before_match_bytes": before,
                   "correct": float((found.matched_db_index == range(len(query))).mean())}}))
