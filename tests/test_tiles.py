@@ -188,7 +188,7 @@ def test_matches_from_features_strip_by_strip_equal_the_tiles_byte_for_byte(spec
     # the matches of a case of one tile, the whole distance matrix computed and searched at once
     expected = match_case(adapter, db, query, plan=one_tile, views=VIEWS, skip=skip)
     for columns in (1, 7, 64, 1024):  # strips of one query, of several, the whole case
-        monkeypatch.setattr(tiles, "STRIP_COLUMNS", columns)
+        monkeypatch.setattr(tiles, "STRIP_BYTES", columns * 4 * len(db))
         found = match_case_features(adapter, features, plan=one_tile, views=VIEWS, skip=skip)
         assert list(found) == list(expected)
         for view in expected:
@@ -206,7 +206,7 @@ def test_matches_from_features_never_hold_the_whole_distance_matrix(monkeypatch)
     compare = adapter.compare
     monkeypatch.setattr(adapter, "compare", lambda db, query, *, n_db: shapes.append((len(db), len(query))) or
                         compare(db, query, n_db=n_db))
-    monkeypatch.setattr(tiles, "STRIP_COLUMNS", 64)
+    monkeypatch.setattr(tiles, "STRIP_BYTES", 64 * 4 * 140)  # 64 columns of 140 float32 distances
     match_case_features(adapter, {"full": features["full"]}, plan=plan_tiles(140, 140, size=512), views=["full"])
     # 140 queries in strips of at most 64: three strips of the whole database, of 47, 46 and 47
     # queries (at 140 * 1/3 and 140 * 2/3, rounded), each with its spot check of 4 x 4 pairs
@@ -222,7 +222,7 @@ def test_a_strip_that_breaks_the_contract_names_the_adapter_the_case_and_the_vie
 
     adapter = Broken()
     features, _ = _features_of(adapter, LONG_DB, LONG_QUERY)
-    monkeypatch.setattr(tiles, "STRIP_COLUMNS", 64)
+    monkeypatch.setattr(tiles, "STRIP_BYTES", 64 * 4 * 140)
     with pytest.raises(AdapterError, match=r"adapter 'broken-label' \(case c1, view full\).*non-finite.*database 139, query 46"):
         match_case_features(adapter, features, plan=plan_tiles(140, 140, size=512), views=["full"],
                             label="broken-label", case="c1")

@@ -315,8 +315,8 @@ def nearest_matches(distances: np.ndarray, *, depth: int = RANKING_DEPTH) -> Mat
     with the ``depth`` best rows per query (fewer if the database is smaller) as the ranking.
 
     The ranking of a query is the first ``depth`` rows of a stable sort of its column: the
-    smallest distances, equal distances in row order, NaN last. Blocks of at most
-    :data:`SEARCH_COLUMNS` columns are searched (:func:`nearest_rows`) on the kernel threads
+    smallest distances, equal distances in row order, NaN last. Blocks of columns of at most
+    :data:`SEARCH_BYTES` are searched (:func:`nearest_rows`) on the kernel threads
     (``PLACEBENCH_THREADS``), each in time linear in the rows.
 
     Parameters
@@ -331,8 +331,9 @@ def nearest_matches(distances: np.ndarray, *, depth: int = RANKING_DEPTH) -> Mat
     from placebench.adapters.seqslam.kernels import run_parallel, split_range, thread_count
 
     k = min(depth, n)
-    parts = max(-(-m // SEARCH_COLUMNS), thread_count() if n * m >= PARALLEL_SEARCH else 1)
-    columns = split_range(m, parts)
+    threads = thread_count() if n * m >= PARALLEL_SEARCH else 1
+    blocks = -(-m // max(1, SEARCH_BYTES // (distances.itemsize * n)))
+    columns = split_range(m, -(-blocks // threads) * threads)
     found = run_parallel(lambda start, stop: nearest_rows(distances[:, start:stop], k=k), columns)
     ranking = np.concatenate(found) if found else np.empty((0, k), np.int64)
     best = ranking[:, 0].copy()
@@ -340,10 +341,13 @@ def nearest_matches(distances: np.ndarray, *, depth: int = RANKING_DEPTH) -> Mat
     return Matches(matched_db_index=best, score=score, ranking=ranking)
 
 
-#: Query columns :func:`nearest_matches` searches at once, at most.
-SEARCH_COLUMNS = 1024
+#: Bytes of distances, at most, of a block of columns :func:`nearest_matches` searches at once
+#: (unless one column is more): small enough for a CPU's cache.
+SEARCH_BYTES = 8 << 20
 #: Distances from which :func:`nearest_matches` searches blocks of columns on parallel threads.
 PARALLEL_SEARCH = 1 << 20
+
+
 def nearest_rows(strip: np.ndarray, *, k: int) -> np.ndarray:
     """The first ``k`` rows of a stable sort of each column of ``strip``.
 

@@ -465,9 +465,9 @@ def match_case_features(adapter: Matcher, features: Mapping[str, tuple], *, plan
     """Matches of a tiled adapter for every view not in ``skip``, from the case's features (a case
     whose match job needs no tile jobs).
 
-    An adapter with the nearest search compares the whole database against
-    :data:`STRIP_COLUMNS` queries at a time and searches that strip (:func:`nearest_features`), so
-    the case's whole distance matrix is never held; the sequence search computes every tile here.
+    An adapter with the nearest search compares the whole database against a strip of queries
+    at a time and searches that strip (:func:`nearest_features`), so the case's whole distance
+    matrix is never held; the sequence search computes every tile here.
     """
     if isinstance(_descriptor_adapter(adapter).search, NearestSearch):
         return {name: nearest_features(adapter, features[name], plan=plan, label=label, case=case, view=name)
@@ -480,19 +480,22 @@ def match_case_features(adapter: Matcher, features: Mapping[str, tuple], *, plan
             if name not in skip}
 
 
-#: Query columns of the distance strip :func:`nearest_features` holds at a time.
-STRIP_COLUMNS = 1024
+#: Bytes of float32 distances, at most, of the strip :func:`nearest_features` holds at a time (unless
+#: one query column is more): small enough for a CPU's cache, which makes its passes several times
+#: faster than a strip in main memory (35,768 database rows: strips of about 117 queries).
+STRIP_BYTES = 16 << 20
 
 
 def nearest_features(adapter: Matcher, pair: tuple, *, plan: TilePlan, label: str | None = None,
                      case: str | None = None, view: str | None = None) -> Matches:
-    """The nearest search of one view from its features (database, query), in strips of at most
-    :data:`STRIP_COLUMNS` queries, of equal widths: the matches the tiles give, without the tiles.
+    """The nearest search of one view from its features (database, query), in strips of queries of
+    equal widths, each of at most :data:`STRIP_BYTES` of distances: the matches the tiles give,
+    without the tiles.
 
     Every strip the adapter's compare returns is checked as a tile is
     (:func:`~placebench.adapters.validation.check_distance_matrix`,
     :func:`~placebench.adapters.validation.check_reproducible`) and searched in float32, as a tile
-    holds it. Peak memory: the features and one (n_db, STRIP_COLUMNS) strip with its search.
+    holds it. Peak memory: the features and one strip with its search.
     """
     from placebench.adapters.features import not_run_reason
     from placebench.adapters.seqslam.kernels import split_range
@@ -512,7 +515,8 @@ def nearest_features(adapter: Matcher, pair: tuple, *, plan: TilePlan, label: st
         return Matches(matched, score)
     ranking = np.empty((plan.n_query, min(RANKING_DEPTH, plan.n_db)), np.int64)
     compare = partial(adapter.compare, n_db=plan.n_db)
-    for c, d in split_range(plan.n_query, -(-plan.n_query // STRIP_COLUMNS)):
+    columns = max(1, STRIP_BYTES // (4 * plan.n_db))
+    for c, d in split_range(plan.n_query, -(-plan.n_query // columns)):
         with guard(label or adapter.name, case=case, view=view):
             query_block = query_features[c:d]
             distances = check_distance_matrix(compare(db_features, query_block), n_db=plan.n_db, n_query=d - c)
