@@ -342,13 +342,66 @@ def nearest_matches(distances: np.ndarray, *, depth: int = RANKING_DEPTH) -> Mat
     """Best database row per query column; the score is that distance (ties take the first row),
     with the ``depth`` best rows per query (fewer if the database is smaller) as the ranking.
 
+    The ranking of a query is the first ``depth`` rows of a stable sort of its column: the
+    smallest distances, equal distances in row order, NaN last. Blocks of columns of at most
+    :data:`SEARCH_BYTES` are searched (:func:`nearest_rows`) on the kernel threads
+    (``PLACEBENCH_THREADS``), each in time linear in the rows.
+
     Parameters
     ----------
     distances : ndarray, shape (n, m), rows database, columns query.
     """
-    if distances.shape[0] == 0:
+    if distances.ndim != 2:
+        raise ValueError(f"distances must be a matrix (n, m), got shape {distances.shape}")
+    n, m = distances.shape
+    if n == 0:
         raise ValueError("no database images to match against")
-    ranking = np.argsort(distances, axis=0, kind="stable")[:depth].T.astype(np.int64)
+    from placebench.adapters.seqslam.kernels import run_parallel, split_range, thread_count
+
+    k = min(depth, n)
+    threads = thread_count() if n * m >= PARALLEL_SEARCH else 1
+    blocks = -(-m // max(1, SEARCH_BYTES // (distances.itemsize * n)))
+    columns = split_range(m, -(-blocks // threads) * threads)
+    found = run_parallel(lambda start, stop: nearest_rows(distances[:, start:stop], k=k), columns)
+    ranking = np.concatenate(found) if found else np.empty((0, k), np.int64)
     best = ranking[:, 0].copy()
-    score = distances[best, np.arange(distances.shape[1])].astype(np.float64)
+    score = distances[best, np.arange(m)].astype(np.float64)
     return Matches(matched_db_index=best, score=score, ranking=ranking)
+
+
+#: Bytes of distances, at most, of a block of columns :func:`nearest_matches` searches at once
+#: (unless one column is more): small enough for a CPU's cache.
+SEARCH_BYTES = 8 << 20
+#: Distances from which :func:`nearest_matches` searches blocks of columns on parallel threads.
+PARALLEL_SEARCH = 1 << 20
+
+
+def nearest_rows(strip: np.ndarray, *, k: int) -> np.ndarray:
+    """The first ``k`` rows of a stable sort of each column of ``strip``.
+
+    The rows of a column fall into k groups by their index modulo k; the largest of the groups'
+    minima bounds the column's k-th smallest distance from above, and only the rows at or under
+    that bound are sorted, by distance and then by row. A column with fewer than k rows under it
+    (a group of NaN only) is sorted whole.
+
+    Parameters
+    ----------
+    strip : ndarray, shape (n, b), with ``1 <= k <= n``.
+
+    Returns
+    -------
+    ndarray of int64, shape (b, k): row indices, nearest first.
+    """
+    n, b = strip.shape
+    bound = np.fmin.reduce(strip[:n - n % k].reshape(n // k, k, b), axis=0).max(axis=0)
+    rows, cols = np.divmod(np.flatnonzero(strip <= bound), b)  # of a 1-D array: many times faster
+    # rows come in increasing order: a stable sort by distance keeps equal distances in row order
+    by_distance = np.argsort(strip[rows, cols], kind="stable")
+    order = by_distance[np.argsort(cols[by_distance].astype(np.int16 if b < 2 ** 15 else np.int64), kind="stable")]
+    counts = np.bincount(cols, minlength=b)
+    found = np.empty((b, k), np.int64)
+    enough = counts >= k
+    found[enough] = rows[order[(np.cumsum(counts) - counts)[enough, None] + np.arange(k)]]
+    for col in np.flatnonzero(~enough):  # fewer than k rows under the bound: NaN
+        found[col] = np.argsort(strip[:, col], kind="stable")[:k]
+    return found
