@@ -221,7 +221,9 @@ class BoW(DescriptorAdapter):
         "bow-k10000": {"depth": 4},
     }
     fits = True
-    input = Input(640, 360)
+    #: each source at its own resolution and aspect, brought to a width of 320 to 640 pixels (so 640x360
+    #: of Gardens Point's 960x540, the embedded 320x180 as it is, Nordland's 64x32 thumbnails upsampled)
+    input = Input(source_widths=(320, 640))
     #: ORB finds keypoints only beyond its 31-pixel edge threshold; smaller images have none.
     min_size = (96, 96)
 

@@ -182,7 +182,9 @@ class VLAD(DescriptorAdapter):
         "vlad-detected": {"grid_step": 0},
     }
     fits = True
-    input = Input(640, 360)
+    #: each source at its own resolution and aspect, brought to a width of 320 to 640 pixels (so 640x360
+    #: of Gardens Point's 960x540, the embedded 320x180 as it is, Nordland's 64x32 thumbnails upsampled)
+    input = Input(source_widths=(320, 640))
     #: SIFT's smallest descriptors (16 pixels across) need room around them.
     min_size = (48, 48)
 

@@ -33,7 +33,8 @@ def test_registered_adapter_honours_contract(name, tmp_path, monkeypatch):
 
 
 def test_builtin_adapters_are_registered():
-    assert {"sad", "hog", "seqslam"} <= set(adapter_classes())
+    # the contract kit runs on each of them through test_registered_adapter_honours_contract
+    assert {"sad", "hog", "seqslam", "bow", "vlad", "netvlad"} <= set(adapter_classes())
 
 
 def test_seq_wrapper_names_and_contract():

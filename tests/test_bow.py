@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from placebench.adapters.testing import check_adapter, training_images
+from placebench.adapters.testing import training_images
 from placebench.algorithms.bow import (
     BoW,
     VocabularyTree,
@@ -26,10 +26,6 @@ def words_of(*first_bytes: int) -> np.ndarray:
     words = np.zeros((len(first_bytes), 32), np.uint8)
     words[:, 0] = first_bytes
     return words
-
-
-def test_the_bow_adapter_passes_the_contract_kit():
-    check_adapter(BoW)
 
 
 def test_hamming_distance_counts_the_differing_bits():

@@ -9,15 +9,11 @@ import numpy as np
 import pytest
 from test_bow import significant_top1
 
-from placebench.adapters.testing import check_adapter, training_images
+from placebench.adapters.testing import training_images
 from placebench.algorithms.vlad import VLAD, kmeans, principal_components, root_sift, vlad_vector
 
 #: A two-word codebook in two dimensions.
 CODEBOOK = np.array([[0.0, 0.0], [4.0, 0.0]], np.float32)
-
-
-def test_the_vlad_adapter_passes_the_contract_kit():
-    check_adapter(VLAD)
 
 
 def test_vlad_of_two_descriptors_on_paper():
