@@ -30,7 +30,11 @@ protocols:
     fps: native
     step_frames: 90
     offsets: ["1/6", "1/3", "1/2", "2/3", "5/6"]
-adapters: [seqslam, sad, hog, seq(sad), seq(hog), netvlad, seq(netvlad)]
+    # the split is judged on the full frames (Table 3); the viewpoint test is the seasons' protocol
+    view_sets: [full-frames]
+view_sets:
+  full-frames: [full]
+adapters: [seqslam, sad, hog, seq(sad), seq(hog), bow, vlad, netvlad, seq(netvlad)]
 experiments:
   sequence-search-under-viewpoint:
     title: A viewpoint-tolerant difference under the sequence search

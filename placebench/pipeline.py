@@ -49,10 +49,11 @@ def read_table_metadata(path: str | Path) -> dict:
 
 
 def extract_traversal(bench: Benchmark, traversal: str, rate: str, *, data_dir: str | Path, out: str | Path,
-                      input: str | None = None) -> None:
+                      input: str | None = None, select=None) -> None:
     """Frames of one traversal at ``rate`` (e.g. ``1fps``), as a frame table: the benchmark's grey
     frames, or those of the input an adapter declares (``input``, e.g. ``128x64-rgb``,
-    :class:`placebench.adapters.Input`)."""
+    :class:`placebench.adapters.Input`); with ``select`` (a
+    :class:`~placebench.adapters.features.FrameSelection`), only the frames it names."""
     from placebench.adapters import DEFAULT_INPUT, Input
 
     spec = bench.traversal_source(traversal)[0]
@@ -70,6 +71,9 @@ def extract_traversal(bench: Benchmark, traversal: str, rate: str, *, data_dir: 
 
         table = read_image_folder(Path(data_dir) / spec["images"], size=size, order=spec.get("order", "number"),
                                   **colour)
+    if select is not None:
+        table = table.select(select.positions(table.frame_index))
+        table.recipe["select"] = select.argument()
     write_frame_table(table, out)
 
 

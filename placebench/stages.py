@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 
 from placebench.errors import InputError
@@ -115,6 +116,9 @@ def _frames(commands) -> None:
     parser.add_argument("--rate", required=True, help="frame rate token: 1fps, 0.5fps, ... or native")
     parser.add_argument("--input", help="an input an adapter declares, e.g. 128x64-rgb (default: the "
                                         "benchmark's grey frames)")
+    parser.add_argument("--select", metavar="BY:STEP:RESIDUES",
+                        help="keep only these frames (an input's frames of an alternate-frame split): the rows whose "
+                             "frame index (by=frame) or position (by=position) modulo STEP is one of RESIDUES")
     parser.add_argument("-o", "--out", required=True, type=Path, metavar="PARQUET", help="the frame table")
 
 
@@ -131,7 +135,17 @@ def _run_frames(args) -> str:
     if dataset == bench.dataset:  # a training traversal of another dataset is read from that dataset's --data
         bench = load_stage_benchmark(args.definition, args.data)
         _traversal(bench, args.traversal)
-    extract_traversal(bench, args.traversal, args.rate, data_dir=args.data, out=args.out, input=args.input)
+    select = None
+    if args.select is not None:
+        from placebench.adapters.features import FrameSelection
+        from placebench.cli import CommandError
+
+        try:
+            select = FrameSelection.parse(args.select)
+        except ValueError as exc:
+            raise CommandError(f"--select: {exc}") from None
+    extract_traversal(bench, args.traversal, args.rate, data_dir=args.data, out=args.out, input=args.input,
+                      select=select)
     return f"{args.out} written"
 
 
@@ -261,9 +275,18 @@ def _adapter(commands) -> None:
                         help="the features folders of the case's database and query traversals (a case of one "
                              "tile)")
     parser.add_argument("--case", help="the case's name, for error messages")
+    parser.add_argument("--threads", type=int, metavar="N",
+                        help="threads of the compare and search (PLACEBENCH_THREADS; default: every CPU)")
 
 
 def _run_adapter(args) -> str:
+    if args.threads is not None:  # before numpy is imported, for its BLAS too
+        if args.threads < 1:
+            from placebench.cli import CommandError
+
+            raise CommandError(f"--threads must be at least 1, got {args.threads}")
+        for name in ("PLACEBENCH_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+            os.environ[name] = str(args.threads)
     from placebench.adapters.tiles import parse_view_argument
     from placebench.pipeline import run_adapter
 

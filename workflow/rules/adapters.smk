@@ -27,7 +27,7 @@ for _bench, _protocol in [(b, p) for b in BENCHMARKS.values() for p in b.protoco
             case=case_name,
             views=adapter_view_options,
             inputs=adapter_input_options,
-        threads: 2
+        threads: match_threads
         resources:
             mem_mb=4000,
             runtime=60,
@@ -36,4 +36,5 @@ for _bench, _protocol in [(b, p) for b in BENCHMARKS.values() for p in b.protoco
         benchmark:
             "logs/benchmarks/matches/{benchmark}/{protocol}/{pair}/{adapter}.tsv"
         shell:
-            "{params.cli} adapter {params.spec:q} {params.inputs} {params.views} --case {params.case:q} > {log:q} 2>&1"
+            "{params.cli} adapter {params.spec:q} {params.inputs} {params.views} --case {params.case:q}"
+            " --threads {threads} > {log:q} 2>&1"

@@ -512,6 +512,18 @@ def traversal_selection(bench, traversal, rate):
                             if traversal in (case.db_traversal, case.query_traversal) and case.rate == rate])
 
 
+def input_selection_option(wildcards):
+    """``--select`` of an adapter's input frames: the frames the traversal's cases use at the rate,
+    where nothing else reads them (training data, loop-closure sequences, example pictures take
+    every frame)."""
+    bench = BENCHMARKS[wildcards.benchmark]
+    rate, traversal = wildcards.rate, wildcards.traversal
+    training = bench.training and traversal in bench.training["traversals"] and bench.training["rate"] == rate
+    looping = rate == rate_token(bench.frames["fps"]) and any(traversal in s for s in bench.loop_sequences().values())
+    select = None if training or looping else traversal_selection(bench, traversal, rate)
+    return "" if select is None else f"--select {shlex.quote(select.argument())}"
+
+
 def describe_arguments(wildcards):
     bench = BENCHMARKS[wildcards.benchmark]
     windows = traversal_windows(bench, wildcards.traversal, wildcards.rate)
@@ -604,6 +616,19 @@ def tile_view_arguments(wildcards):
     """The tile job's views, in the order of the matches' views: ``--view NAME:DBWINDOW:QUERYWINDOW`` each."""
     bench = BENCHMARKS[wildcards.benchmark]
     return options([("--view", view_argument(view)) for view in bench.views_of(wildcards.protocol)])
+
+
+#: A case of at most this many (database x query) pairs is matched on one thread: two such jobs run side by side.
+ONE_THREAD_PAIRS = 2000 * 2000
+
+
+def match_threads(wildcards, input):
+    """Threads of an adapter job: 2 for a large case (its tile plan's database x query pairs), else 1."""
+    plan = input.get("plan")
+    if not plan:
+        return 2
+    found = read_tile_plan(plan)
+    return 2 if found.n_db * found.n_query > ONE_THREAD_PAIRS else 1
 
 
 def adapter_input_options(wildcards, input):

@@ -34,6 +34,7 @@ rule frames_input:
     params:
         cli=PLACEBENCH,
         benchmark=traversal_arguments,
+        select=input_selection_option,
     threads: 1
     resources:
         mem_mb=2000,
@@ -44,4 +45,4 @@ rule frames_input:
         "logs/benchmarks/frames/{benchmark}/{traversal}/{rate}-{input}.tsv"
     shell:
         "{params.cli} frames {params.benchmark} --traversal {wildcards.traversal:q} --rate {wildcards.rate:q}"
-        " --input {wildcards.input:q} --out {output:q} > {log:q} 2>&1"
+        " --input {wildcards.input:q} {params.select} --out {output:q} > {log:q} 2>&1"
