@@ -16,4 +16,4 @@ protocols:
     kind: season_pairs
     pairs: [[ref, query]]
     ranked: true
-adapters: [seqslam, sad, hog, seq(sad), seq(hog)]
+adapters: [seqslam, sad, hog, seq(sad), seq(hog), bow, bow-k10000, vlad, vlad-k16, netvlad, seq(netvlad)]

@@ -52,5 +52,5 @@ experiments:
       expect: ["seq(hog)@crop48-s4 > seqslam@crop48-s4", "seq(hog)@crop48-s6 > seqslam@crop48-s6"]
 loop_closure:
   sequences: [[summer], [summer, winter]]
-  adapters: [sad, hog]
+  adapters: [sad, hog, netvlad]
   exclusion_frames: 30

@@ -27,4 +27,4 @@ protocols:
     fps: native
     step_frames: 90
     offsets: ["1/6", "1/3", "1/2", "2/3", "5/6"]
-adapters: [sad, hog]
+adapters: [sad, hog, bow, vlad, netvlad]

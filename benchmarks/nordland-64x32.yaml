@@ -35,6 +35,11 @@ adapters:
   - seqslam-ds20
   - seqslam-ds30
   - seqslam-ds40
+  # the second paper's methods; the thumbnails are upsampled to their inputs (320x160 grey, 224x112 colour)
+  - bow
+  - vlad
+  - netvlad
+  - seq(netvlad)
 experiments:
   sequence-length:
     title: Influence of the sequence length ds
