@@ -31,8 +31,13 @@ def real_run(tmp_path_factory, request):
     nordland["experiments"] = {"ablation": nordland["experiments"]["ablation"]}
     nordland["loop_closure"] = {"sequences": [["summer", "winter"]], "adapters": ["sad"], "exclusion_frames": 60}
     (root / "benchmarks/nordland.yaml").write_text(yaml.safe_dump(nordland, sort_keys=False))
-    for name in ("corridor", "gopro-clip"):
-        (root / f"benchmarks/{name}.yaml").write_text((REPO / f"benchmarks/{name}.yaml").read_text())
+    # the shipped definitions with their image-difference adapters: the learned ones (and the embedded
+    # training traversal the clip's learn from) are exercised on real data by their own tests
+    for name, adapters in (("corridor", ["seqslam", "sad", "hog", "seq(sad)", "seq(hog)"]), ("gopro-clip", ["sad", "hog"])):
+        spec = yaml.safe_load((REPO / f"benchmarks/{name}.yaml").read_text())
+        spec["adapters"] = adapters
+        spec.pop("training", None)
+        (root / f"benchmarks/{name}.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
     data = shared / "data"
     config = {
         "benchmarks": ["benchmarks/nordland.yaml", "benchmarks/corridor.yaml", "benchmarks/gopro-clip.yaml"],
