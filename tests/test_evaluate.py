@@ -31,6 +31,7 @@ def by_adapter_and_view(frame):
 def test_evaluate_equals_the_workflow_on_gardens_point(gardens, tmp_path):
     bench = yaml.safe_load((REPO / "benchmarks/gardens-point.yaml").read_text())
     bench["adapters"] = ADAPTERS
+    bench.pop("examples")  # pictures of adapters this test does not run
     bench["protocols"] = {"day-night": bench["protocols"]["day-night"]}
     project = tmp_path / "project"
     (project / "benchmarks").mkdir(parents=True)
