@@ -88,9 +88,10 @@ def test_pictures_are_listed_per_ranked_case_and_algorithm_that_can_match_the_fr
     bench = load_benchmark(Path(__file__).resolve().parents[1] / "benchmarks" / "embedded.yaml")
     listed = pair_matrices(bench, reports="reports")
     ranked = [case.pair for case in bench.cases() if case.protocol == bench.ranked_protocol()]
-    # seqslam, sad, hog; seq(sad) and seq(hog) describe as sad and hog
-    assert sorted({m["describer"] for m in listed}) == ["hog", "sad", "seqslam"]
-    assert sorted(m["pair"] for m in listed) == sorted(ranked * 3)
+    # seqslam, sad, hog, bow, vlad, netvlad; seq(sad), seq(hog) and seq(netvlad) describe as sad, hog and
+    # netvlad; BoW and VLAD see their own input (at least 320 pixels wide), not the 64x32 frames
+    assert sorted({m["describer"] for m in listed}) == ["bow", "hog", "netvlad", "sad", "seqslam", "vlad"]
+    assert sorted(m["pair"] for m in listed) == sorted(ranked * 6)
     assert listed[0]["path"] == f"reports/embedded/matrices/{listed[0]['protocol']}/{listed[0]['pair']}/{listed[0]['describer']}.png"
     # frames smaller than HOG's least size: HOG gets no picture
     hog = make_adapter("hog")

@@ -71,7 +71,7 @@ class Input:
         source's own aspect is known only from its files: :meth:`source_size`)."""
         if self.source_widths is not None:
             low = self.source_widths[0]
-            return low, max(1, int(round(low * frames[1] / frames[0])))
+            return low, max(1, int(round(low * frames[1] / max(frames[0], 1))))
         return (self.width, self.height) if self.width is not None else tuple(frames)
 
     def source_size(self, source: tuple[int, int]) -> tuple[int, int]:

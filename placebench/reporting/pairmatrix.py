@@ -109,7 +109,8 @@ def pair_matrix_figure(spec: str, db_features: str | Path, query_features: str |
 
 def pair_matrices(bench, *, reports: str | Path) -> list[dict]:
     """The distance-matrix pictures of ``bench``: one per case of its ranked protocol and per
-    algorithm with a describe stage among its adapters that can match its full frames (the first
+    algorithm with a describe stage among its adapters that can match its full frames, seen as the
+    input it declares (the first
     variant listed; ``seq(x)`` counts as ``x``), each ``{"protocol", "pair", "describer", "spec", "label", "path"}``."""
     from placebench.adapters.features import describer_name, describer_spec
     from placebench.adapters.registry import display_label, make_adapter
@@ -120,7 +121,8 @@ def pair_matrices(bench, *, reports: str | Path) -> list[dict]:
     for spec in bench.adapters:
         inner = describer_spec(spec)
         adapter = make_adapter(inner)
-        if is_tiled(adapter) and adapter.name not in chosen and adapter.cannot_match(width, height) is None:
+        if is_tiled(adapter) and adapter.name not in chosen and adapter.cannot_match(
+                *adapter.input.size((width, height))) is None:
             chosen[adapter.name] = inner
     protocol = bench.ranked_protocol()
     return [{"protocol": protocol, "pair": case.pair, "describer": describer_name(spec), "spec": spec,
