@@ -514,14 +514,18 @@ def traversal_selection(bench, traversal, rate):
 
 def input_selection_option(wildcards):
     """``--select`` of an adapter's input frames: the frames the traversal's cases use at the rate,
-    where nothing else reads them (training data, loop-closure sequences, example pictures take
-    every frame)."""
+    by source frame number (an alternate split at the native rate), where nothing else reads them
+    (training data, loop-closure sequences, example pictures take every frame)."""
     bench = BENCHMARKS[wildcards.benchmark]
     rate, traversal = wildcards.rate, wildcards.traversal
     training = bench.training and traversal in bench.training["traversals"] and bench.training["rate"] == rate
     looping = rate == rate_token(bench.frames["fps"]) and any(traversal in s for s in bench.loop_sequences().values())
     select = None if training or looping else traversal_selection(bench, traversal, rate)
-    return "" if select is None else f"--select {shlex.quote(select.argument())}"
+    # by source frame number only: a selection by position would not hold again in the selected table,
+    # which the describe job selects from
+    if select is None or select.by != "frame":
+        return ""
+    return f"--select {shlex.quote(select.argument())}"
 
 
 def describe_arguments(wildcards):
