@@ -28,9 +28,13 @@ def project(shared_dir, tmp_path_factory):
     (root / "benchmarks").mkdir()
     current = yaml.safe_load((REPO / "benchmarks" / "corridor.yaml").read_text())
     assert current["ground_truth"] == {"kind": "pairs", "file": "ground_truth_new.npy", "format": "corridor-npy"}
+    # the two readers of one ground truth compared through the image-difference adapters (the learned
+    # ones add nothing to what is compared here)
+    current = {**current, "adapters": ["seqslam", "sad", "hog", "seq(sad)", "seq(hog)"]}
+    current.pop("training", None)
     vpr_bench = {**current, "name": NAME, "dataset": NAME,
                  "ground_truth": {"kind": "pairs", "file": "ground_truth_new.npy", "format": "vpr-bench"}}
-    shutil.copy(REPO / "benchmarks" / "corridor.yaml", root / "benchmarks" / "corridor.yaml")
+    (root / "benchmarks" / "corridor.yaml").write_text(yaml.safe_dump(current, sort_keys=False))
     (root / "benchmarks" / f"{NAME}.yaml").write_text(yaml.safe_dump(vpr_bench, sort_keys=False))
     config = {"benchmarks": ["benchmarks/corridor.yaml", f"benchmarks/{NAME}.yaml"],
               "data": {"corridor": str(corridor), NAME: str(layout)}, "reports": "reports"}
