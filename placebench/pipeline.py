@@ -394,19 +394,23 @@ def loop_closure(bench: Benchmark, sequence: str, adapter_spec: str, *, frames: 
 # -- datasets, tables, report and bundle --------------------------------------------------------
 
 
-def dataset_available(bench: Benchmark, data: dict[str, str | None], *, generated: dict[str, str]) -> str | None:
-    """None if ``bench``'s dataset can be used, else a one-line reason to skip it.
-
-    A dataset in ``generated`` is produced by the workflow itself and is always available.
-    """
-    if bench.dataset in generated:
+def _dataset_missing(dataset: str, data: dict[str, str | None], *, generated: dict[str, str]) -> str | None:
+    """Why dataset ``dataset`` cannot be used (not configured, its folder absent); None if it can.
+    A dataset in ``generated`` is produced by the workflow itself and is always available."""
+    if dataset in generated:
         return None
-    folder = data.get(bench.dataset)
+    folder = data.get(dataset)
     if not folder:
-        return f"dataset {bench.dataset!r} is not configured (set data.{bench.dataset} in the config)"
+        return f"is not configured (set data.{dataset} in the config)"
     if not Path(folder).is_dir():
-        return f"dataset folder {folder} for {bench.dataset!r} does not exist"
+        return f"has no folder {folder} (it does not exist)"
     return None
+
+
+def dataset_available(bench: Benchmark, data: dict[str, str | None], *, generated: dict[str, str]) -> str | None:
+    """None if ``bench``'s dataset can be used, else a one-line reason to skip it."""
+    missing = _dataset_missing(bench.dataset, data, generated=generated)
+    return None if missing is None else f"dataset {bench.dataset!r} {missing}"
 
 
 def training_dataset_available(bench: Benchmark, data: dict[str, str | None], *,
@@ -414,13 +418,8 @@ def training_dataset_available(bench: Benchmark, data: dict[str, str | None], *,
     """None if the dataset ``bench``'s training traversals come from (``training.dataset``) can be
     used, else a one-line reason to skip the benchmark."""
     dataset = bench.training["dataset"]
-    if dataset in generated:
-        return None
-    folder = data.get(dataset)
-    if not folder or not Path(folder).is_dir():
-        return (f"its training data comes from dataset {dataset!r}, which is "
-                f"{'not configured (set data.' + dataset + ' in the config)' if not folder else 'absent: ' + folder}")
-    return None
+    missing = _dataset_missing(dataset, data, generated=generated)
+    return None if missing is None else f"its training data comes from dataset {dataset!r}, which {missing}"
 
 
 def generate_embedded(out_dir: str | Path, *, seed: int, duration_s: float | None = None, workers: int = 1,

@@ -80,7 +80,7 @@ def dataset_dir(dataset):
 
 
 def data_dir(bench):
-    return Path(config["data"][bench.dataset])
+    return dataset_dir(bench.dataset)
 
 
 def benchmark_arguments(wildcards):
