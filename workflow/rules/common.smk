@@ -418,14 +418,12 @@ def example_inputs(wildcards):
     bench = BENCHMARKS[wildcards.benchmark]
     case = bench.case(wildcards.protocol, wildcards.pair)
     name = examples_input(bench.name)
-    suffix = f"-{name}" if name else ""
     return {
         "db": f"{case_dir(wildcards)}/db.parquet",
         "query": f"{case_dir(wildcards)}/query.parquet",
         "gt": f"{case_dir(wildcards)}/gt.parquet",
         "matches": f"results/matches/{bench.name}/{case.protocol}/{case.pair}/{wildcards.adapter}/full.parquet",
-        "frames": [f"results/frames/{bench.name}/{t}/{case.rate}{suffix}.parquet"
-                   for t in (case.db_traversal, case.query_traversal)],
+        "frames": [frames_file(bench.name, t, case.rate, name) for t in (case.db_traversal, case.query_traversal)],
     }
 
 
@@ -556,10 +554,13 @@ def input_frames(benchmark, traversal, rate, spec):
     """The frame table of a traversal at ``rate`` in the input the adapter ``spec`` declares: the
     benchmark's frames, or ``<rate>-<input>.parquet`` (placebench.adapters.Input)."""
     bench = BENCHMARKS[benchmark]
-    name = make_adapter(spec).input.name((bench.frames["width"], bench.frames["height"]))
-    if name is None:
-        return f"results/frames/{benchmark}/{traversal}/{rate}.parquet"
-    return f"results/frames/{benchmark}/{traversal}/{rate}-{name}.parquet"
+    return frames_file(benchmark, traversal, rate, make_adapter(spec).input.name((bench.frames["width"], bench.frames["height"])))
+
+
+def frames_file(benchmark, traversal, rate, input_name):
+    """``results/frames/<benchmark>/<traversal>/<rate>[-<input name>].parquet``; no name: the benchmark's frames."""
+    suffix = f"-{input_name}" if input_name else ""
+    return f"results/frames/{benchmark}/{traversal}/{rate}{suffix}.parquet"
 
 
 def fitted_model(benchmark, describer):
