@@ -176,3 +176,26 @@ def test_resampled_metrics_equal_those_of_each_resample_in_drawn_order():
     for name, fn in wanted.items():
         drawn = np.array([fn(found.take(rows[b])) for b in range(settings.resamples)])
         np.testing.assert_array_equal(values[name], drawn, err_msg=name)
+
+
+@pytest.mark.parametrize("kind", ["ties", "no-positive", "all-unmatched", "one-query"])
+def test_auc_of_all_resamples_at_once_is_that_of_each_resample_whatever_the_chunks(kind):
+    rng = np.random.default_rng(11)
+    m = 1 if kind == "one-query" else 90
+    gt = by_frame_sync(np.arange(m), np.arange(m), tolerance_frames=1)
+    matched = np.where(rng.random(m) < 0.6, np.arange(m), rng.integers(0, m, m)).astype(np.int64)
+    if kind == "all-unmatched":
+        matched[:] = -1
+    score = np.round(rng.random(m), 1)
+    score[matched < 0] = np.nan
+    found = metrics.outcomes(Matches(matched, score), gt)
+    if kind == "no-positive":
+        found = metrics.Outcomes(**{**found.__dict__, "positive": np.zeros(m, bool)})
+    rows = block_resamples(m, block_length=5, resamples=37, rng=np.random.default_rng(2))
+    each = np.array([metrics.auc_pr(metrics.pr_curve_of(found.take(r))) for r in rows])
+    for chunk in (1, 7 * m, 10**6):  # one resample at a time, 7 at a time (the last chunk short), all
+        np.testing.assert_array_equal(metrics.AucPr(chunk_elements=chunk).of_resamples(found, rows), each)
+    if kind in ("no-positive", "all-unmatched"):
+        assert not each.any()
+    elif kind == "ties":
+        assert each.min() < each.max()

@@ -164,11 +164,15 @@ def pr_curve_of(found: Outcomes) -> PRCurve:
 
 
 def auc_pr(curve: PRCurve) -> float:
-    """Area under the PR curve by step integration (average precision): sum of (R_i - R_{i-1}) * P_i, R_0 = 0."""
+    """Area under the PR curve by step integration (average precision): sum of (R_i - R_{i-1}) * P_i, R_0 = 0.
+
+    The terms are added in order of threshold (a running sum), the order :class:`AucPr` adds them
+    in for many resamples at once, so both give the same float.
+    """
     if len(curve.recall) == 0:
         return 0.0
     recall_steps = np.diff(np.r_[0.0, curve.recall])
-    return float(np.sum(recall_steps * curve.precision))
+    return float(np.cumsum(recall_steps * curve.precision)[-1])
 
 
 def recall_at_full_precision(curve: PRCurve) -> float:
@@ -254,8 +258,67 @@ class WithinD:
         return _shares(found.within_d & counted, counted, rows, empty=float("nan"))
 
 
-#: The metrics that count queries and so have :meth:`of_resamples`.
-CountingMetric = RecallAtN | WithinD
+@dataclass(frozen=True)
+class AucPr:
+    """:func:`auc_pr` of :func:`pr_curve_of` as a metric of outcomes that the bootstrap also computes
+    for many resamples at once (:meth:`of_resamples`)."""
+
+    #: Resampled queries held in memory at once (resamples x queries).
+    chunk_elements: int = 2_000_000
+
+    def __call__(self, found: Outcomes) -> float:
+        return auc_pr(pr_curve_of(found))
+
+    def of_resamples(self, found: Outcomes, rows: np.ndarray) -> np.ndarray:
+        """The metric of each resample ``found.take(rows[b])``; rows int (B, m). float64 (B,).
+
+        A resample's curve only depends on which queries it holds, not their order, so each resample
+        is taken in score order (stable; unmatched queries, whose score is NaN, last); a threshold
+        then accepts a prefix of it, and the curve's points are the ends of its runs of equal score.
+        """
+        order = np.argsort(found.score, kind="stable")
+        rank = np.empty(len(order), np.int64)
+        rank[order] = np.arange(len(order))
+        scored = (found.matched & found.judged())[order]
+        hit = scored & found.correct[order]
+        counted = (found.positive & found.known)[order]
+        score = found.score[order]
+        values = np.empty(len(rows))
+        step = max(1, self.chunk_elements // max(1, rows.shape[1]))
+        for start in range(0, len(rows), step):
+            drawn = np.sort(rank[rows[start:start + step]], axis=1)
+            values[start:start + step] = _auc_of_score_ordered(
+                scored[drawn], hit[drawn], score[drawn], np.count_nonzero(counted[drawn], axis=1))
+        return values
+
+
+def _auc_of_score_ordered(scored: np.ndarray, hit: np.ndarray, score: np.ndarray, n_positive: np.ndarray) -> np.ndarray:
+    """AUC-PR of each row of queries in score order: bool/bool/float64 (B, m), n_positive int (B,).
+
+    At the end of each run of equal scores, TP_j and accepted_j count the row's prefix; the curve's
+    term there is (TP_j / P - TP_prev / P) * TP_j / accepted_j (TP_prev: at the run end before),
+    zero where TP does not grow (that point adds no recall, or it is no point of the curve: a run
+    without accepted queries). The terms are summed in order.
+    """
+    if score.shape[1] == 0:
+        return np.zeros(len(score))
+    true_pos = np.cumsum(hit, axis=1, dtype=np.float64)
+    accepted = np.cumsum(scored, axis=1, dtype=np.float64)
+    run_end = np.ones(score.shape, bool)
+    run_end[:, :-1] = score[:, 1:] != score[:, :-1]
+    at_ends = np.where(run_end, true_pos, 0.0)
+    before = np.zeros_like(at_ends)
+    before[:, 1:] = np.maximum.accumulate(at_ends, axis=1)[:, :-1]
+    grows = run_end & (true_pos > before)
+    positives = np.maximum(n_positive, 1).astype(np.float64)[:, None]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        terms = np.where(grows, (true_pos / positives - before / positives) * (true_pos / accepted), 0.0)
+    auc = np.cumsum(terms, axis=1)[:, -1]
+    return np.where(n_positive > 0, auc, 0.0)
+
+
+#: The metrics that the bootstrap computes for every resample at once (:meth:`of_resamples`).
+BatchMetric = RecallAtN | WithinD | AucPr
 
 
 def _shares(hit: np.ndarray, counted: np.ndarray, rows: np.ndarray, *, empty: float) -> np.ndarray:

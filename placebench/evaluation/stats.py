@@ -31,9 +31,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import norm
-
-from placebench.evaluation.metrics import CountingMetric, Outcomes
+from placebench.evaluation.metrics import BatchMetric, Outcomes
 
 
 @dataclass(frozen=True)
@@ -100,7 +98,7 @@ def resampled(runs: Mapping[str, Outcomes], metrics: Mapping[str, Metric], *,
     Parameters
     ----------
     runs : case name -> the outcomes of one adapter (one view) on that case.
-    metrics : metric name -> function of outcomes; a :data:`~placebench.evaluation.metrics.CountingMetric`
+    metrics : metric name -> function of outcomes; a :data:`~placebench.evaluation.metrics.BatchMetric`
         is computed for every resample at once.
 
     Returns
@@ -109,11 +107,11 @@ def resampled(runs: Mapping[str, Outcomes], metrics: Mapping[str, Metric], *,
     """
     estimate = {name: float(np.mean([fn(found) for found in runs.values()])) for name, fn in metrics.items()}
     totals = {name: np.zeros(settings.resamples) for name in metrics}
-    counting = {name: fn for name, fn in metrics.items() if isinstance(fn, CountingMetric)}
-    others = {name: fn for name, fn in metrics.items() if name not in counting}
+    batched = {name: fn for name, fn in metrics.items() if isinstance(fn, BatchMetric)}
+    others = {name: fn for name, fn in metrics.items() if name not in batched}
     for case, found in runs.items():
         drawn = case_resamples(case, len(found), settings)
-        for name, fn in counting.items():
+        for name, fn in batched.items():
             totals[name] += fn.of_resamples(found, drawn)
         if not others:
             continue
@@ -155,7 +153,8 @@ def paired_p_value(delta: float, differences: np.ndarray) -> float:
     se = float(np.std(differences, ddof=1)) if len(differences) > 1 else 0.0
     if se == 0.0:
         return 1.0 if delta == 0.0 else 0.0
-    return float(min(1.0, 2 * norm.sf(abs(delta) / se)))
+    # 2 * Phi(-z) = erfc(z / sqrt(2))
+    return float(min(1.0, math.erfc(abs(delta) / se / math.sqrt(2))))
 
 
 def holm(p_values: Sequence[float]) -> np.ndarray:

@@ -43,7 +43,7 @@ METRIC_LABELS = {
 }
 #: The metrics that get a bootstrap interval, each a function of per-query outcomes.
 INTERVAL_METRICS = {
-    "auc_pr": lambda found: metrics.auc_pr(metrics.pr_curve_of(found)),
+    "auc_pr": metrics.AucPr(),
     **{f"recall_at_{n}": metrics.RecallAtN(n) for n in metrics.RECALL_NS},
     "top1_within_2": metrics.WithinD(),
 }
