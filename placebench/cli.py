@@ -237,33 +237,29 @@ def run_fit(args: argparse.Namespace) -> int:
 def add_pair_matrix_parser(commands) -> None:
     matrix = commands.add_parser(
         "pair-matrix",
-        help="draw the distance matrix of a case from its features (the workflow's pair_matrix job)",
+        help="draw the distance matrices of a case from its features (the workflow's pair-matrix job)",
         description=(
-            "Compare every database frame with every query frame by the compare stage of ADAPTER, from the "
-            "full-image features its describe jobs wrote of the case's traversals (DB_FEATURES/full.npy, "
-            "QUERY_FEATURES/full.npy; the rows of the frames of the case sides DB and QUERY), "
-            "mean-pooled to at most 400 x 400 cells, with the ground truth's reference match of each query "
-            "drawn over it; write the picture to PNG atomically."
+            "For each --matrix, compare every database frame with every query frame by the compare stage of "
+            "ADAPTER, from the full-image features its describe jobs wrote of the case's traversals "
+            "(DB_FEATURES/full.npy, QUERY_FEATURES/full.npy; the rows of the frames of the case sides DB and "
+            "QUERY), mean-pooled to at most 400 x 400 cells, with the ground truth's reference match of each "
+            "query drawn over it; write the picture to PNG atomically."
         ),
     )
-    matrix.add_argument("adapter", metavar="ADAPTER", help="a variant that declares its stages, e.g. hog")
-    matrix.add_argument("db_features", metavar="DB_FEATURES", type=Path,
-                        help="features folder of the database traversal")
-    matrix.add_argument("query_features", metavar="QUERY_FEATURES", type=Path,
-                        help="features folder of the query traversal")
+    matrix.add_argument("gt", metavar="GT", type=Path, help="the case's ground truth (gt.parquet)")
     matrix.add_argument("--frames", nargs=2, required=True, type=Path, metavar=("DB", "QUERY"),
                         help="the frame tables of the case's database and query sides")
-    matrix.add_argument("gt", metavar="GT", type=Path, help="the case's ground truth (gt.parquet)")
-    matrix.add_argument("-o", "--out", required=True, type=Path, metavar="PNG", help="the picture (written atomically)")
-    matrix.add_argument("--title", default="", help="the picture's title")
+    matrix.add_argument("--matrix", nargs=5, action="append", required=True,
+                        metavar=("ADAPTER", "DB_FEATURES", "QUERY_FEATURES", "PNG", "TITLE"),
+                        help="a variant that declares its stages (e.g. hog), the features folders of the "
+                             "database and query traversals, the picture and its title; repeatable")
 
 
 def run_pair_matrix(args: argparse.Namespace) -> int:
-    from placebench.reporting.pairmatrix import pair_matrix_figure
+    from placebench.reporting.pairmatrix import pair_matrix_figures
 
-    pair_matrix_figure(args.adapter, args.db_features, args.query_features, args.gt, frames=tuple(args.frames),
-                       out=args.out, title=args.title)
-    print(f"{PROG} pair-matrix: {args.out} written")
+    pair_matrix_figures(args.gt, frames=tuple(args.frames), matrices=[tuple(m) for m in args.matrix])
+    print(f"{PROG} pair-matrix: {', '.join(m[3] for m in args.matrix)} written")
     return 0
 
 

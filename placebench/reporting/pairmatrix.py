@@ -11,6 +11,7 @@ of the pooled distances to their median (cells above it share the last colour).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -107,13 +108,20 @@ def pair_matrix_figure(spec: str, db_features: str | Path, query_features: str |
     plt.close(fig)
 
 
-def pair_matrices(bench, *, reports: str | Path) -> list[dict]:
-    """The distance-matrix pictures of ``bench``: one per case of its ranked protocol and per
-    algorithm with a describe stage among its adapters that can match its full frames, seen as the
-    input it declares (the first
-    variant listed; ``seq(x)`` counts as ``x``), each ``{"protocol", "pair", "describer", "spec", "label", "path"}``."""
+def pair_matrix_figures(gt: str | Path, *, frames: tuple[str | Path, str | Path],
+                        matrices: Sequence[tuple[str, str | Path, str | Path, str | Path, str]]) -> None:
+    """:func:`pair_matrix_figure` of several variants on one case (the pair-matrix job): each of
+    ``matrices`` is (spec, database features folder, query features folder, PNG, title)."""
+    for spec, db_features, query_features, out, title in matrices:
+        pair_matrix_figure(spec, db_features, query_features, gt, frames=frames, out=out, title=title)
+
+
+def matrix_describers(bench) -> dict[str, str]:
+    """Describer name -> variant of every algorithm with a describe stage among ``bench``'s
+    adapters that can match its full frames, seen as the input it declares (the first variant
+    listed; ``seq(x)`` counts as ``x``), in the definition's order."""
     from placebench.adapters.features import describer_name, describer_spec
-    from placebench.adapters.registry import display_label, make_adapter
+    from placebench.adapters.registry import make_adapter
     from placebench.adapters.tiles import is_tiled
 
     chosen = {}
@@ -124,8 +132,17 @@ def pair_matrices(bench, *, reports: str | Path) -> list[dict]:
         if is_tiled(adapter) and adapter.name not in chosen and adapter.cannot_match(
                 *adapter.input.size((width, height))) is None:
             chosen[adapter.name] = inner
+    return {describer_name(spec): spec for spec in chosen.values()}
+
+
+def pair_matrices(bench, *, reports: str | Path) -> list[dict]:
+    """The distance-matrix pictures of ``bench``: one per case of its ranked protocol and per
+    algorithm of :func:`matrix_describers`, each ``{"protocol", "pair", "describer", "spec", "label", "path"}``."""
+    from placebench.adapters.registry import display_label
+
+    chosen = matrix_describers(bench)
     protocol = bench.ranked_protocol()
-    return [{"protocol": protocol, "pair": case.pair, "describer": describer_name(spec), "spec": spec,
+    return [{"protocol": protocol, "pair": case.pair, "describer": name, "spec": spec,
              "label": display_label(spec),
-             "path": f"{reports}/{bench.name}/matrices/{protocol}/{case.pair}/{describer_name(spec)}.png"}
-            for case in bench.cases() if case.protocol == protocol for spec in chosen.values()]
+             "path": f"{reports}/{bench.name}/matrices/{protocol}/{case.pair}/{name}.png"}
+            for case in bench.cases() if case.protocol == protocol for name, spec in chosen.items()]

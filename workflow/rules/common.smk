@@ -17,7 +17,7 @@ from placebench.adapters.tiles import is_tiled, read_tile_plan, tile_files, view
 from placebench.pipeline import dataset_available, training_dataset_available
 from placebench.protocols.benchmark import load_benchmark, present_traversals, rate_token
 from placebench.reporting.examples import example_input, example_pictures
-from placebench.reporting.pairmatrix import pair_matrices
+from placebench.reporting.pairmatrix import matrix_describers, pair_matrices
 
 
 validate(config, schema="../schemas/config.schema.yaml")
@@ -363,15 +363,29 @@ def loop_targets(bench):
     ]
 
 
-def pair_matrix_features(wildcards):
-    """The features folders of a case's database and query traversals, described by ``describer``."""
+def pair_matrix_outputs(bench):
+    """The distance-matrix pictures of one case of ``bench`` (wildcards protocol and pair), one per
+    describer, in the order of matrix_describers."""
+    return [f"{REPORTS}/{{benchmark}}/matrices/{{protocol}}/{{pair}}/{name}.png" for name in matrix_describers(bench)]
+
+
+def _pair_matrix_folders(wildcards):
+    """(variant, database features folder, query features folder) of every describer of a case."""
     case = BENCHMARKS[wildcards.benchmark].case(wildcards.protocol, wildcards.pair)
-    return [traversal_features(wildcards.benchmark, traversal, case.rate, wildcards.describer)
-            for traversal in (case.db_traversal, case.query_traversal)]
+    return [(spec, *(traversal_features(wildcards.benchmark, traversal, case.rate, name)
+                     for traversal in (case.db_traversal, case.query_traversal)))
+            for name, spec in matrix_describers(BENCHMARKS[wildcards.benchmark]).items()]
 
 
-def pair_matrix_title(wildcards):
-    return f"{wildcards.pair}, {display_label(describer_of(wildcards))}"
+def pair_matrix_features(wildcards):
+    """The features folders of a case's database and query traversals, of every describer."""
+    return [folder for _, *folders in _pair_matrix_folders(wildcards) for folder in folders]
+
+
+def pair_matrix_options(wildcards, output):
+    """``--matrix SPEC DB_FEATURES QUERY_FEATURES PNG TITLE`` of every describer of a case."""
+    return options(("--matrix", [spec, db, query, out, f"{wildcards.pair}, {display_label(spec)}"])
+                   for (spec, db, query), out in zip(_pair_matrix_folders(wildcards), output))
 
 
 def loop_figures(bench):

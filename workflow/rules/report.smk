@@ -54,28 +54,33 @@ rule route_map:
         " --out-counts {output.counts:q} > {log:q} 2>&1"
 
 
-# The distance matrix of each case of the ranked protocol, per algorithm with a describe stage,
-# from the features its describe jobs wrote (placebench.reporting.pairmatrix).
-rule pair_matrix:
-    input:
-        features=pair_matrix_features,
-        sides=case_sides,
-        gt="results/cases/{benchmark}/{protocol}/{pair}/gt.parquet",
-    output:
-        f"{REPORTS}/{{benchmark}}/matrices/{{protocol}}/{{pair}}/{{describer}}.png",
-    params:
-        cli=PLACEBENCH,
-        spec=describer_of,
-        title=pair_matrix_title,
-    threads: 1
-    resources:
-        mem_mb=2000,
-        runtime=10,
-    log:
-        "logs/matrices/{benchmark}/{protocol}/{pair}/{describer}.log",
-    shell:
-        "{params.cli} pair-matrix {params.spec:q} {input.features:q} {input.gt:q} --frames {input.sides:q} --out {output:q}"
-        " --title {params.title:q} > {log:q} 2>&1"
+# The distance matrices of each case of the ranked protocol, one picture per algorithm with a
+# describe stage, from the features its describe jobs wrote (placebench.reporting.pairmatrix). One
+# job draws a case's pictures, so each benchmark has its own rule.
+for _bench in [b for b in BENCHMARKS.values() if matrix_describers(b)]:
+
+    rule:
+        name:
+            f"pair_matrix_{re.sub(r'[^A-Za-z0-9]', '_', _bench.name)}"
+        input:
+            features=pair_matrix_features,
+            sides=case_sides,
+            gt="results/cases/{benchmark}/{protocol}/{pair}/gt.parquet",
+        output:
+            pair_matrix_outputs(_bench),
+        wildcard_constraints:
+            benchmark=re.escape(_bench.name),
+        params:
+            cli=PLACEBENCH,
+            matrices=pair_matrix_options,
+        threads: 1
+        resources:
+            mem_mb=2000,
+            runtime=10,
+        log:
+            "logs/matrices/{benchmark}/{protocol}/{pair}.log",
+        shell:
+            "{params.cli} pair-matrix {input.gt:q} --frames {input.sides:q} {params.matrices} > {log:q} 2>&1"
 
 
 # Example matches of the adapters the definition's examples names, on each case of the ranked
