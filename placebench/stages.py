@@ -288,7 +288,7 @@ def _run_adapter(args) -> str:
         for name in ("PLACEBENCH_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
             os.environ[name] = str(args.threads)
     from placebench.adapters.tiles import parse_view_argument
-    from placebench.pipeline import run_adapter
+    from placebench.adapters.run import run_adapter
 
     _pairs(args.view, args.out, what="view")
     specs = [parse_view_argument(text) for text in args.view]

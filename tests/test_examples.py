@@ -17,7 +17,7 @@ from placebench.adapters.registry import registry
 from placebench.cli import main
 from placebench.data.frametable import FrameTable, read_frame_table, write_frame_table
 from placebench.errors import InputError
-from placebench.pipeline import NOT_RUN, write_matches
+from placebench.adapters.run import NOT_RUN, write_matches
 from placebench.protocols.benchmark import load_benchmark
 from placebench.reporting.examples import Example, choose_examples, example_figure, example_input, example_panels
 from placebench.truth.groundtruth import from_pairs, write_ground_truth

@@ -127,11 +127,49 @@ def write_frame_table(table: FrameTable, path: str | Path) -> None:
         pq.write_table(arrow, tmp, compression="zstd")
 
 
+#: Arrow's fixed-width number types by name, and numpy's.
+_NUMPY_TYPES = {"int64": np.int64, "int32": np.int32, "double": np.float64, "float": np.float32}
+
+
+def numeric_column(table, name: str) -> np.ndarray:
+    """Column ``name`` of ``table``, numbers without nulls, as a new numpy array (N,).
+
+    Read from the Arrow buffers: pyarrow's own conversion to numpy imports pandas, and the
+    workflow's many short jobs would each pay that import (about 0.2 s) for nothing.
+    """
+    column = table.column(name)  # of a pyarrow.Table
+    dtype = _NUMPY_TYPES.get(str(column.type))
+    if dtype is None or column.null_count:
+        return column.to_numpy()
+    size = np.dtype(dtype).itemsize
+    parts = [np.frombuffer(chunk.buffers()[1], dtype=dtype, count=len(chunk), offset=chunk.offset * size)
+             for chunk in column.chunks if len(chunk)]
+    return np.concatenate(parts) if parts else np.zeros(0, dtype)
+
+
+def arrow_numbers(values: np.ndarray, *, nan_is_null: bool = False):
+    """A pyarrow array of the numbers ``values`` (N,) (a dtype of :data:`_NUMPY_TYPES`), built on
+    their buffer (``pyarrow.array`` imports pandas, see :func:`numeric_column`); with
+    ``nan_is_null``, NaN values are nulls."""
+    values = np.ascontiguousarray(values)
+    name = next((key for key, dtype in _NUMPY_TYPES.items() if np.dtype(dtype) == values.dtype), None)
+    if name is None or values.ndim != 1:
+        raise ValueError(f"expected numbers of shape (N,) and a type of {sorted(_NUMPY_TYPES)}, got "
+                         f"{values.dtype} {values.shape}")
+    validity, missing = None, 0
+    if nan_is_null and values.dtype.kind == "f" and np.isnan(values).any():
+        absent = np.isnan(values)
+        validity, missing = pa.py_buffer(np.packbits(~absent, bitorder="little").tobytes()), int(absent.sum())
+    return pa.Array.from_buffers(pa.type_for_alias(name), len(values), [validity, pa.py_buffer(values.tobytes())],
+                                 null_count=missing)
+
+
 def read_frame_table(path: str | Path) -> FrameTable:
     """Read a frame table written by :func:`write_frame_table`."""
     path = Path(path)
     try:
-        arrow = pq.read_table(path)
+        with pq.ParquetFile(path) as handle:  # not pq.read_table: its dataset module imports pandas
+            arrow = handle.read()
     except (OSError, pa.ArrowInvalid) as exc:
         raise InputError(path, f"not a readable frame table ({exc})") from exc
     raw_meta = (arrow.schema.metadata or {}).get(METADATA_KEY)
@@ -146,8 +184,8 @@ def read_frame_table(path: str | Path) -> FrameTable:
     images = np.frombuffer(buffer, dtype=np.uint8, count=n * size, offset=column.offset * size)
     return FrameTable(
         images=images.reshape((n, h, w) if channels == 1 else (n, h, w, channels)).copy(),
-        frame_index=arrow.column("frame_index").to_numpy().astype(np.int64),
-        timestamp_s=arrow.column("timestamp_s").to_numpy().astype(np.float64),
+        frame_index=numeric_column(arrow, "frame_index").astype(np.int64),
+        timestamp_s=numeric_column(arrow, "timestamp_s").astype(np.float64),
         source_sha256=np.asarray(arrow.column("source_sha256").to_pylist(), dtype=object),
         recipe=meta.get("recipe", {}),
     )

@@ -34,6 +34,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from placebench.atomic import atomic_path
+from placebench.data.frametable import numeric_column
 from placebench.errors import InputError
 
 METADATA_KEY = b"placebench"
@@ -360,7 +361,8 @@ def read_ground_truth(path: str | Path) -> GroundTruth:
     if not path.is_file():
         raise InputError(path, "no such ground-truth file")
     try:
-        table = pq.read_table(path)
+        with pq.ParquetFile(path) as handle:  # not pq.read_table: its dataset module imports pandas
+            table = handle.read()
     except (OSError, pa.ArrowInvalid) as exc:
         raise InputError(path, f"not a readable ground-truth file ({exc})") from exc
     raw = (table.schema.metadata or {}).get(METADATA_KEY)
@@ -378,8 +380,8 @@ def read_ground_truth(path: str | Path) -> GroundTruth:
         return GroundTruth(
             n_db=meta["n_db"],
             n_query=meta["n_query"],
-            query_pos=table.column("query_pos").to_numpy().astype(np.int64),
-            db_pos=table.column("db_pos").to_numpy().astype(np.int64),
+            query_pos=numeric_column(table, "query_pos").astype(np.int64),
+            db_pos=numeric_column(table, "db_pos").astype(np.int64),
             kind=meta["kind"],
             tolerance=meta["tolerance"],
             counts=meta["counts"],
