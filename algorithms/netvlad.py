@@ -77,8 +77,9 @@ class NetVLADParams:
     """Seed of the k-means sample and initialisation."""
     threads: int = 2
     """torch intra-op threads; fixed, as the float results depend on it."""
-    batch: int = 32
-    """Images per forward pass."""
+    batch: int = 8
+    """Images per forward pass (8: the activations of a batch of 224x126 images stay small enough
+    for the allocator to reuse their memory; larger batches page-fault on every pass and run slower)."""
     checkpoint: str | None = None
     """A pytorch-NetVLAD VGG-16 checkpoint file (encoder and pooling layer) instead of k-means on
     EfficientNet-Lite0 features."""
@@ -163,8 +164,8 @@ def _modules():
             self.residual = stride == 1 and in_channels == out_channels
 
         def forward(self, x):
-            y = F.relu6(self._bn0(self._expand_conv(x))) if hasattr(self, "_expand_conv") else x
-            y = self._bn2(self._project_conv(F.relu6(self._bn1(self._depthwise_conv(y)))))
+            y = F.relu6(self._bn0(self._expand_conv(x)), inplace=True) if hasattr(self, "_expand_conv") else x
+            y = self._bn2(self._project_conv(F.relu6(self._bn1(self._depthwise_conv(y)), inplace=True)))
             return x + y if self.residual else y
 
     class EfficientNetLite0(nn.Module):
@@ -203,7 +204,7 @@ def _modules():
             return self
 
         def forward(self, x):
-            x = F.relu6(self._bn0(self._conv_stem(x)))
+            x = F.relu6(self._bn0(self._conv_stem(x)), inplace=True)
             for block in self._blocks[: self.kept]:
                 x = block(x)
             return x
