@@ -101,9 +101,9 @@ def sha256_of(path: str | Path) -> str:
 
 
 @contextlib.contextmanager
-def deterministic_torch(threads: int) -> Iterator[Any]:
-    """torch with ``threads`` intra-op threads, deterministic algorithms, seed 0 and no gradients;
-    the previous settings are restored afterwards."""
+def deterministic_torch(threads: int, *, gradients: bool = False) -> Iterator[Any]:
+    """torch with ``threads`` intra-op threads, deterministic algorithms, seed 0 and no gradients
+    (with ``gradients``: gradients enabled, for training); the previous settings are restored afterwards."""
     import torch
 
     fill = torch.utils.deterministic
@@ -113,7 +113,7 @@ def deterministic_torch(threads: int) -> Iterator[Any]:
     fill.fill_uninitialized_memory = False  # every tensor here is written before it is read
     torch.manual_seed(0)
     try:
-        with torch.inference_mode():
+        with torch.enable_grad() if gradients else torch.inference_mode():
             yield torch
     finally:
         torch.set_num_threads(before[0])
@@ -361,6 +361,26 @@ def netvlad_pool(features, centroids, assign_weight, assign_bias):
     return F.normalize(vlad.reshape(n, -1), p=2, dim=1)
 
 
+def triplet_ranking_loss(query, positives, negatives, *, margin: float):
+    """The weakly supervised triplet ranking loss of one query (Arandjelović et al. 2016, eq. 7).
+
+    Parameters
+    ----------
+    query : torch float tensor (V,), the query's L2-normalised NetVLAD vector.
+    positives : torch float tensor (P, V), P >= 1, the vectors of its potential positives.
+    negatives : torch float tensor (M, V), the vectors of its negatives.
+    margin : m, on squared distances.
+
+    Returns
+    -------
+    torch scalar: ``sum_j max(0, min_i |q - p_i|^2 + m - |q - n_j|^2)``.
+    """
+    import torch
+
+    best = ((positives - query) ** 2).sum(dim=1).min()
+    return torch.relu(best + margin - ((negatives - query) ** 2).sum(dim=1)).sum()
+
+
 def kmeans(points: np.ndarray, k: int, *, seed: int, iterations: int) -> np.ndarray:
     """Centroids of ``points`` (n, D) by k-means++ seeding and Lloyd iterations (float64, seeded;
     an emptied cluster is moved to the point farthest from its centroid). float64 (k, D)."""
@@ -524,7 +544,7 @@ class NetVLAD(DescriptorAdapter):
         self._backbone()
         with deterministic_torch(p.threads) as torch:
             if self._checkpoint is None:
-                sample = self._kmeans_sample(training_images, torch)
+                sample = self._kmeans_sample(self.local_features(training_images), count=len(training_images))
                 centroids = kmeans(sample, p.clusters, seed=p.seed, iterations=p.kmeans_iterations)
                 alpha = assignment_alpha(sample, centroids)
                 self._set_layer(centroids.astype(np.float32), np.float32(alpha))
@@ -535,13 +555,13 @@ class NetVLAD(DescriptorAdapter):
         self._whitening = whitening
         self._fitted = True
 
-    def _kmeans_sample(self, images: np.ndarray, torch) -> np.ndarray:
+    def _kmeans_sample(self, batches, *, count: int) -> np.ndarray:
         """Up to ``kmeans_features`` local features, float32 (n, D): the same number of random
-        locations (seeded) from each image."""
+        locations (seeded) from each of the ``count`` images of the ``batches`` of :meth:`local_features`."""
         rng = np.random.default_rng(self.params.seed)
-        per_image = max(1, math.ceil(self.params.kmeans_features / max(len(images), 1)))
+        per_image = max(1, math.ceil(self.params.kmeans_features / max(count, 1)))
         picked = []
-        for batch in self.local_features(images):
+        for batch in batches:
             for local in batch.reshape(batch.shape[0], batch.shape[1], -1).numpy():
                 columns = np.sort(rng.permutation(local.shape[1])[:per_image])
                 picked.append(local[:, columns].T)
@@ -558,8 +578,12 @@ class NetVLAD(DescriptorAdapter):
 
     def _vlad(self, images: np.ndarray, torch) -> np.ndarray:
         """NetVLAD vectors float32 (N, K * D) of the images (inside :func:`deterministic_torch`)."""
+        return self._pooled(self.local_features(images), torch)
+
+    def _pooled(self, batches, torch) -> np.ndarray:
+        """NetVLAD vectors float32 (N, K * D) of the batches of :meth:`local_features`."""
         tensors = [torch.from_numpy(a) for a in self._layer]
-        rows = [netvlad_pool(batch, *tensors).numpy() for batch in self.local_features(images)]
+        rows = [netvlad_pool(batch, *tensors).numpy() for batch in batches]
         dimension = tensors[0].shape[0] * tensors[0].shape[1]
         return np.concatenate(rows) if rows else np.zeros((0, dimension), np.float32)
 
@@ -630,3 +654,155 @@ class NetVLAD(DescriptorAdapter):
         from placebench.adapters.distances import squared_euclidean
 
         return squared_euclidean(db_features, query_features)
+
+
+@dataclass(frozen=True)
+class NetVLADTripletParams(NetVLADParams):
+    epochs: int = 4
+    """Passes over the training queries of the triplet fine-tuning (0: the k-means layer as it is)."""
+    learning_rate: float = 1e-3
+    """Adam's learning rate."""
+    margin: float = 0.1
+    """m of the triplet ranking loss, on squared distances of the L2-normalised NetVLAD vectors."""
+    negatives: int = 10
+    """Hardest negatives per query: the nearest of its negatives, mined before each epoch."""
+    queries_per_step: int = 8
+    """Queries per gradient step (their losses averaged)."""
+    triplet_seed: int = 0
+    """Seed of the order of the queries (a numpy Generator) and of torch."""
+
+
+class NetVLADTriplet(NetVLAD):
+    """NetVLAD whose pooling layer, initialised by k-means as ``netvlad``'s, is fine-tuned with the
+    weakly supervised triplet ranking loss of Arandjelović et al. 2016 on the training frames' places.
+
+    The fit computes the backbone's local features of the training images once (the backbone stays
+    frozen), initialises the layer exactly as :class:`NetVLAD` (k-means centroids ``c``, ``w = 2 alpha c``,
+    ``b = -alpha |c|^2``), then trains ``c``, ``w`` and ``b`` as free parameters with Adam for ``epochs``
+    passes: before each pass the layer's NetVLAD vectors of every training frame give each query its
+    ``negatives`` hardest negatives (the nearest of the frames beyond ``places.negative_beyond``);
+    the queries (the frames with a potential positive and a negative,
+    :meth:`~placebench.adapters.places.TrainingPlaces.triplets`) come in an order drawn by a numpy
+    Generator of ``triplet_seed``, ``queries_per_step`` at a time, each adding
+    :func:`triplet_ranking_loss` (its best-matching potential positive under the current layer).
+    PCA-whitening is then learned from the fine-tuned layer's vectors of the training images.
+    Everything runs on the CPU with the threads, deterministic algorithms and seeds fixed: two fits
+    on the same images and places give byte-identical models.
+    """
+
+    name = "netvlad-triplet"
+    label = "NetVLAD (triplet)"
+    Params = NetVLADTripletParams
+    variants = {"netvlad-triplet": {}}
+    fit_needs_places = True
+
+    def check_parameters(self) -> None:
+        super().check_parameters()
+        p = self.params
+        if p.checkpoint is not None:
+            raise ValueError("netvlad-triplet fine-tunes the layer k-means initialises; it takes no checkpoint")
+        if p.epochs < 0 or p.negatives < 1 or p.queries_per_step < 1:
+            raise ValueError(f"epochs must be >= 0, negatives and queries_per_step >= 1; got {p.epochs}, "
+                             f"{p.negatives} and {p.queries_per_step}")
+        if not (p.learning_rate > 0 and p.margin >= 0):
+            raise ValueError(f"learning_rate must be positive and margin >= 0; got {p.learning_rate} and {p.margin}")
+
+    def fit(self, training_images: np.ndarray, *, places=None) -> None:
+        """Learn the layer (k-means, then triplet fine-tuning) and the PCA-whitening.
+
+        Parameters
+        ----------
+        training_images : ndarray of uint8, shape (N, H, W, 3) RGB.
+        places : :class:`~placebench.adapters.places.TrainingPlaces` of the N images (required).
+        """
+        p = self.params
+        if places is None:
+            raise ValueError(f"{self.name} learns which training frames show the same place: call "
+                             "fit(images, places=TrainingPlaces)")
+        if len(places) != len(training_images):
+            raise ValueError(f"places of {len(places)} frames for {len(training_images)} training images")
+        triplets = places.triplets()
+        if not len(triplets[0]):
+            raise ValueError(f"no training frame has both a potential positive (within {places.positive_within:g} "
+                             f"{places.unit}) and a negative (beyond {places.negative_beyond:g} {places.unit})")
+        self._backbone()
+        with deterministic_torch(p.threads) as torch:
+            batches = list(self.local_features(training_images))
+            sample = self._kmeans_sample(batches, count=len(training_images))
+            centroids = kmeans(sample, p.clusters, seed=p.seed, iterations=p.kmeans_iterations)
+            self._set_layer(centroids.astype(np.float32), np.float32(assignment_alpha(sample, centroids)))
+        self._layer = self._fine_tuned(batches, triplets)
+        whitening = None
+        if p.dimensions is not None:
+            with deterministic_torch(p.threads) as torch:
+                vectors = self._pooled(batches, torch)
+            whitening = Whitening.fit(vectors, dimensions=p.dimensions, epsilon=p.whitening_epsilon)
+        self._whitening = whitening
+        self._fitted = True
+
+    def _fine_tuned(self, batches, triplets) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The layer (centroids, assign_weight, assign_bias) after the triplet fine-tuning."""
+        p = self.params
+        queries, positives, negatives = triplets
+        rng = np.random.default_rng(p.triplet_seed)
+        with deterministic_torch(p.threads, gradients=True) as torch:
+            torch.manual_seed(p.triplet_seed)
+            features = torch.cat([batch.clone() for batch in batches])  # normal tensors, not inference ones
+            layer = [torch.nn.Parameter(torch.from_numpy(array.copy())) for array in self._layer]
+            optimiser = torch.optim.Adam(layer, lr=p.learning_rate)
+            for _ in range(p.epochs):
+                with torch.no_grad():
+                    vectors = torch.cat([netvlad_pool(features[i:i + p.batch], *layer)
+                                         for i in range(0, len(features), p.batch)]).numpy().astype(np.float64)
+                hardest = [hardest_negatives(vectors, q, n, count=p.negatives) for q, n in zip(queries, negatives)]
+                order = rng.permutation(len(queries))
+                for start in range(0, len(order), p.queries_per_step):
+                    step = order[start:start + p.queries_per_step]
+                    frames = np.unique(np.concatenate([[queries[i]] for i in step] + [positives[i] for i in step]
+                                                      + [hardest[i] for i in step]))
+                    pooled = netvlad_pool(features[torch.from_numpy(frames)], *layer)
+                    row = {int(f): r for r, f in enumerate(frames)}
+
+                    def rows(indices):
+                        return pooled[torch.tensor([row[int(f)] for f in indices])]
+
+                    loss = sum(triplet_ranking_loss(pooled[row[int(queries[i])]], rows(positives[i]), rows(hardest[i]),
+                                                    margin=p.margin) for i in step) / len(step)
+                    optimiser.zero_grad()
+                    loss.backward()
+                    optimiser.step()
+            return tuple(t.detach().numpy().astype(np.float32) for t in layer)
+
+    def fitted_model(self) -> dict[str, np.ndarray]:
+        """The learned arrays: the fine-tuned layer's ``centroids`` (K, D), ``assign_weight`` (K, D)
+        and ``assign_bias`` (K,), and ``pca_mean``, ``pca_components``, ``pca_scales`` where whitening
+        was fitted."""
+        self._require_fitted()
+        centroids, weight, bias = self._layer
+        model = {"centroids": centroids, "assign_weight": weight, "assign_bias": bias}
+        if self._whitening is not None:
+            model.update(pca_mean=self._whitening.mean, pca_components=self._whitening.components,
+                         pca_scales=self._whitening.scales)
+        return model
+
+    def load_model(self, model: dict[str, np.ndarray]) -> None:
+        p = self.params
+        self._backbone()
+        shape = (p.clusters, self._network.channels)
+        layer = tuple(np.asarray(model[k], np.float32).copy() for k in ("centroids", "assign_weight", "assign_bias"))
+        if layer[0].shape != shape or layer[1].shape != shape or layer[2].shape != (p.clusters,):
+            raise ValueError(f"the model's layer has shapes {[a.shape for a in layer]}, the variant needs {shape}, "
+                             f"{shape} and ({p.clusters},)")
+        self._layer = layer
+        self._whitening = None
+        if "pca_components" in model:
+            self._whitening = Whitening(*(np.asarray(model[k], np.float32).copy()
+                                          for k in ("pca_mean", "pca_components", "pca_scales")))
+        self._fitted = True
+
+
+def hardest_negatives(vectors: np.ndarray, query: int, negatives: np.ndarray, *, count: int) -> np.ndarray:
+    """The ``count`` negatives (indices into ``vectors`` (N, V)) nearest to ``vectors[query]`` by
+    squared Euclidean distance, nearest first (equal distances in index order); all of them if fewer."""
+    distances = np.sum((vectors[negatives] - vectors[query]) ** 2, axis=1)
+    return negatives[np.argsort(distances, kind="stable")[:count]]

@@ -224,12 +224,18 @@ def add_fit_parser(commands) -> None:
     fit.add_argument("adapter", metavar="ADAPTER", help="a variant that declares a fit stage")
     fit.add_argument("training", metavar="TRAINING", type=Path, nargs="+", help="frame tables of the training data")
     fit.add_argument("-o", "--out", required=True, type=Path, metavar="DIR", help="folder of the model")
+    fit.add_argument("--places", type=Path, metavar="DEFINITION",
+                     help="for an adapter whose fit learns which training frames show the same place: the benchmark "
+                          "definition whose ground truth says so (by position: give --positions; frame-synchronised: "
+                          "the frame tables' source frame numbers)")
+    fit.add_argument("--positions", type=Path, nargs="+", default=[], metavar="POSITIONS",
+                     help="the positions tables of the TRAINING frames, in the same order (ground truth by position)")
 
 
 def run_fit(args: argparse.Namespace) -> int:
     from placebench.adapters.fit import fit_adapter
 
-    fit_adapter(args.adapter, args.training, out=args.out)
+    fit_adapter(args.adapter, args.training, out=args.out, places_from=args.places, positions=args.positions)
     print(f"{PROG} fit: model of {args.adapter} written to {args.out}")
     return 0
 

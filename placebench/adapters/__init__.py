@@ -13,7 +13,9 @@ Two kinds exist:
   - *fit* (optional, :attr:`~DescriptorAdapter.fits`): learn from training images first (the
     benchmark definition's ``training`` traversals, never a traversal a case queries); the fit
     job saves what was learned (:meth:`~DescriptorAdapter.fitted_model`) and every describe job
-    loads it (:meth:`~DescriptorAdapter.load_model`);
+    loads it (:meth:`~DescriptorAdapter.load_model`). An adapter that declares
+    :attr:`~DescriptorAdapter.fit_needs_places` is also told which training frames show the same
+    place (:class:`~placebench.adapters.places.TrainingPlaces`, from the benchmark's ground truth);
   - *describe*: images -> features, one row per image, each row depending on its image alone
     (computed once per traversal, frame rate and column window, and cached);
   - *compare*: a block of database features against a block of query features -> distances;
@@ -40,6 +42,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 if TYPE_CHECKING:
+    from placebench.adapters.places import TrainingPlaces
     from placebench.adapters.seqslam.search import SequenceParams
 
 
@@ -231,6 +234,10 @@ class DescriptorAdapter(Matcher):
 
     #: True if :meth:`fit` must run on training images before :meth:`describe`.
     fits: ClassVar[bool] = False
+    #: True if :meth:`fit` also needs to know which training frames show the same place (weak
+    #: supervision from the ground truth of the training data): it is then called as
+    #: ``fit(training_images, places=TrainingPlaces)``; otherwise as ``fit(training_images)``.
+    fit_needs_places: ClassVar[bool] = False
     #: The search over the distances; a subclass whose search depends on its parameters defines
     #: it as a property.
     search: ClassVar[NearestSearch | SequenceSearch] = NearestSearch()
@@ -241,13 +248,16 @@ class DescriptorAdapter(Matcher):
             raise TypeError(f"{cls.__name__} derives from DescriptorAdapter and defines match(): a descriptor "
                             "adapter's matches come from its stages; derive from Matcher to match otherwise")
 
-    def fit(self, training_images: np.ndarray) -> None:
+    def fit(self, training_images: np.ndarray, *, places: TrainingPlaces | None = None) -> None:
         """Learn from training images (never the evaluated query images) before describing.
         What is learned is used by :meth:`describe` only: :meth:`compare` sees features alone.
 
         Parameters
         ----------
         training_images : ndarray of uint8, shape (N, H, W)
+        places : :class:`~placebench.adapters.places.TrainingPlaces` of the N images, given only to an
+            adapter that declares :attr:`fit_needs_places` (coordinates float64 (N, D) with the
+            distances within which frames show the same place and beyond which they show another).
         """
         raise NotImplementedError(f"{type(self).__name__} declares fits = True but does not implement fit()")
 

@@ -3,10 +3,16 @@ definition's training data once, and every describe job uses what it learned.
 
 The training data (``training`` in the definition: traversals of the dataset at a frame rate,
 never a traversal that a case queries, :func:`placebench.protocols.benchmark.training_set`) is given to the
-fit job as frame tables. The job writes, into its folder, each array of the adapter's
+fit job as frame tables. An adapter that declares
+:attr:`~placebench.adapters.DescriptorAdapter.fit_needs_places` is also given which training frames
+show the same place (:class:`~placebench.adapters.places.TrainingPlaces`), from the ground truth of
+the benchmark definition: the positions files of the training traversals (GPS truth) or the frame
+tables' source frame numbers (frame-synchronised truth). The job writes, into its folder, each array of the adapter's
 :meth:`~placebench.adapters.DescriptorAdapter.fitted_model` as ``<name>.npy`` and ``model.json``,
 its provenance: the describer and its parameters, the training frames (file, SHA-256 of their
-pixels, frame count) and the arrays' shapes, dtypes and SHA-256. A describe job loads the model
+pixels, frame count), what supervised the fit where places did (``places``: the definition, its
+ground truth, the positions files and their SHA-256 or ``"frame numbers"``, the thresholds and the
+number of triplets), and the arrays' shapes, dtypes and SHA-256. A describe job loads the model
 (:func:`load_model`) after checking it was fitted for the same variant and parameters.
 """
 
@@ -33,9 +39,13 @@ def _digest(array: np.ndarray) -> str:
     return digest.hexdigest()
 
 
-def fit_adapter(describer: str, training: Sequence[str | Path], *, out: str | Path) -> None:
+def fit_adapter(describer: str, training: Sequence[str | Path], *, out: str | Path,
+                places_from: str | Path | None = None, positions: Sequence[str | Path] = ()) -> None:
     """Fit variant ``describer`` on the frames of the ``training`` frame tables (in that order)
-    and write its model into the folder ``out`` (the fit job)."""
+    and write its model into the folder ``out`` (the fit job). An adapter that declares
+    ``fit_needs_places`` is given the places the ground truth of the benchmark definition
+    ``places_from`` gives the training frames (from ``positions``, the positions files of the
+    training traversals in the same order, for ground truth by position)."""
     from placebench.adapters.registry import make_adapter
     from placebench.adapters.validation import AdapterError, guard, read_only
     from placebench.data.frametable import read_frame_table
@@ -51,8 +61,17 @@ def fit_adapter(describer: str, training: Sequence[str | Path], *, out: str | Pa
     if len(sizes) > 1:
         raise InputError(training[-1], f"training frames of different sizes: {sorted(sizes)}")
     images = read_only(np.concatenate([t.images for t in tables]))
+    supervision = None
+    if getattr(adapter, "fit_needs_places", False):
+        places, supervision = training_places(describer, tables, definition=places_from, positions=positions)
+    elif places_from is not None or positions:
+        raise AdapterError(f"adapter {describer!r} learns from its training images alone: places are given only to "
+                           "an adapter that declares fit_needs_places")
     with guard(describer, view="fit"):
-        adapter.fit(images)
+        if supervision is None:
+            adapter.fit(images)
+        else:
+            adapter.fit(images, places=places)
         model = adapter.fitted_model()
     arrays = _checked_model(model, describer=describer)
     Path(out).mkdir(parents=True, exist_ok=True)
@@ -61,13 +80,44 @@ def fit_adapter(describer: str, training: Sequence[str | Path], *, out: str | Pa
             np.save(handle, np.ascontiguousarray(array), allow_pickle=False)
     from placebench.adapters.features import _pixels_digest
 
-    write_json({
+    record = {
         "describer": describer, "parameters": adapter.parameters(),
         "training": [{"frames": str(path), "frames_sha256": _pixels_digest(t.images), "n_frames": len(t)}
                      for path, t in zip(training, tables)],
-        "arrays": {name: {"shape": list(a.shape), "dtype": str(a.dtype), "sha256": _digest(a)}
-                   for name, a in arrays.items()},
-    }, Path(out) / MODEL_FILE)
+    }
+    if supervision is not None:
+        record["places"] = supervision
+    record["arrays"] = {name: {"shape": list(a.shape), "dtype": str(a.dtype), "sha256": _digest(a)}
+                        for name, a in arrays.items()}
+    write_json(record, Path(out) / MODEL_FILE)
+
+
+def training_places(describer: str, tables: Sequence, *, definition: str | Path | None,
+                    positions: Sequence[str | Path]):
+    """(:class:`~placebench.adapters.places.TrainingPlaces` of the frames of ``tables``, what
+    model.json records of them) from the ground truth of the benchmark ``definition``."""
+    from placebench.adapters.validation import AdapterError
+    from placebench.protocols.benchmark import load_benchmark
+
+    if definition is None:
+        raise AdapterError(f"adapter {describer!r} learns which training frames show the same place: give the "
+                           "benchmark definition whose ground truth says so")
+    bench = load_benchmark(definition)
+    truth = bench.truth
+    if truth.positions and len(positions) != len(tables):
+        raise AdapterError(f"adapter {describer!r}: ground truth by position needs one positions file per training "
+                           f"frame table; got {len(positions)} for {len(tables)}")
+    if not truth.positions and positions:
+        raise AdapterError(f"adapter {describer!r}: the ground truth of {definition} is not by position; its places "
+                           "are the frame numbers, and no positions file is read")
+    places = truth.training_places(tables, [str(p) for p in positions])
+    if places is None:
+        raise InputError(definition, f"ground truth of kind {bench.ground_truth['kind']!r} gives no places for the "
+                                     "training frames")
+    source = ([{"positions": str(p), "sha256": hashlib.sha256(Path(p).read_bytes()).hexdigest()} for p in positions]
+              if truth.positions else "frame numbers")
+    return places, {"definition": str(definition), "ground_truth": dict(bench.ground_truth), "from": source,
+                    **places.provenance()}
 
 
 def _checked_model(model: object, *, describer: str) -> dict[str, np.ndarray]:

@@ -318,7 +318,16 @@ def _check_training(bench: Benchmark, *, optional_cases: bool = False) -> None:
                                "definition names no training data (training: {traversals: [...]})")
     if training is None:
         return
+    placing = [spec for spec in fitting if getattr(make_adapter(inner_spec(spec) or spec), "fit_needs_places", False)]
+    if placing and not bench.truth.gives_training_places:
+        raise InputError(path, f"adapter(s) {', '.join(placing)} learn which training frames show the same place "
+                               f"from the ground truth, and ground truth of kind {bench.ground_truth['kind']!r} "
+                               f"gives no places for the training traversal(s) {', '.join(training['traversals'])}")
     if training["dataset"] is not None and training["dataset"] != bench.dataset:
+        if placing:
+            raise InputError(path, f"adapter(s) {', '.join(placing)} learn which training frames show the same "
+                                   f"place from the ground truth, and the training traversals come from dataset "
+                                   f"{training['dataset']!r}, whose ground truth the definition does not give")
         unknown = [t for t in training["traversals"] if t not in training["sources"]]
         if unknown:
             raise InputError(path, f"training names traversal(s) {', '.join(unknown)} of dataset "

@@ -34,6 +34,9 @@ class GroundTruthKind:
     soft_key: ClassVar[str | None] = None
     #: True when a case needs each traversal's frame positions (``results/positions/...``).
     positions: ClassVar[bool] = False
+    #: True when the kind says which frames of the training traversals show the same place
+    #: (:meth:`training_places`), for an adapter whose fit learns from that.
+    gives_training_places: ClassVar[bool] = False
 
     def __init__(self, spec: Mapping[str, Any]):
         self.spec = dict(spec)
@@ -74,6 +77,12 @@ class GroundTruthKind:
 
     def loop_places(self, tables, positions):
         """(xy (n, 2), radius) of a loop-closure sequence's frames, or None (no place ground truth)."""
+        return None
+
+    def training_places(self, tables, positions):
+        """The :class:`~placebench.adapters.places.TrainingPlaces` of the frames of the training frame
+        ``tables`` (in order; ``positions``: their positions files, for a kind by position), or None
+        where the kind cannot say (:attr:`gives_training_places`)."""
         return None
 
 

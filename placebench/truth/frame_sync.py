@@ -16,6 +16,7 @@ class FrameSync(GroundTruthKind):
                                   "description": "the soft tolerance (at least tolerance_frames)"},
     }
     hard_key, soft_key = "tolerance_frames", "soft_tolerance_frames"
+    gives_training_places = True
 
     def check(self, bench, *, source) -> None:
         if "tolerance_frames" not in self.spec:
@@ -39,6 +40,16 @@ class FrameSync(GroundTruthKind):
     def loop_places(self, tables, positions):
         index = np.concatenate([t.frame_index for t in tables]).astype(np.float64)
         return np.column_stack([index, np.zeros_like(index)]), float(self.spec["tolerance_frames"])
+
+    def training_places(self, tables, positions):
+        """The source frame numbers of the training frames (the same number is the same place in every
+        traversal); positives within ``tolerance_frames``, negatives beyond 2.5 times it."""
+        from placebench.adapters.places import NEGATIVE_RATIO, TrainingPlaces
+
+        index = np.concatenate([t.frame_index for t in tables]).astype(np.float64)
+        tolerance = float(self.spec["tolerance_frames"])
+        return TrainingPlaces(index[:, None], positive_within=tolerance, negative_beyond=NEGATIVE_RATIO * tolerance,
+                              unit="frames")
 
 
 def _check_same_frames(db, query) -> None:

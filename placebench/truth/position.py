@@ -20,6 +20,7 @@ class Position(GroundTruthKind):
     }
     hard_key, soft_key = "radius_m", "soft_radius_m"
     positions = True
+    gives_training_places = True
 
     def check(self, bench, *, source) -> None:
         if "radius_m" not in self.spec:
@@ -70,6 +71,29 @@ class Position(GroundTruthKind):
         origin = first_valid(frame, source=positions[0])
         xy = np.column_stack(local_xy(frame["lat_deg"].to_numpy(), frame["lon_deg"].to_numpy(), origin_deg=origin))
         return xy, float(self.spec["radius_m"])
+
+
+    def training_places(self, tables, positions):
+        """Planar metres (east, north; NaN where GPS has a gap) of the training frames from their
+        positions files, one per frame table and frame for frame; positives within ``radius_m``,
+        negatives beyond NetVLAD's 25 m (or the radius, if larger)."""
+        from placebench.adapters.places import NEGATIVE_BEYOND_M, TrainingPlaces
+        from placebench.data.gps import local_xy
+
+        if len(positions) != len(tables):
+            raise ValueError(f"{len(positions)} positions files for {len(tables)} training frame tables")
+        frames = []
+        for table, path in zip(tables, positions):
+            frame = pd.read_parquet(path)
+            if len(frame) != len(table) or not np.array_equal(frame["frame_index"].to_numpy(), table.frame_index):
+                raise InputError(path, f"holds the positions of {len(frame)} frames, not of the {len(table)} training "
+                                       "frames of its frame table (other frame numbers)")
+            frames.append(frame)
+        frame = pd.concat(frames, ignore_index=True)
+        origin = first_valid(frame, source=positions[0])
+        xy = np.column_stack(local_xy(frame["lat_deg"].to_numpy(), frame["lon_deg"].to_numpy(), origin_deg=origin))
+        radius = float(self.spec["radius_m"])
+        return TrainingPlaces(xy, positive_within=radius, negative_beyond=max(NEGATIVE_BEYOND_M, radius), unit="m")
 
 
 def first_valid(positions: pd.DataFrame, *, source) -> tuple[float, float]:

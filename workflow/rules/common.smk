@@ -586,6 +586,29 @@ def training_frames(wildcards):
             for t in training["traversals"]]
 
 
+@cache
+def describer_needs_places(spec):
+    return getattr(make_adapter(spec), "fit_needs_places", False)
+
+
+def fit_inputs(wildcards):
+    """The training frames and, for a describer whose fit learns which frames show the same place
+    from ground truth by position, the training traversals' positions at the training rate."""
+    bench = BENCHMARKS[wildcards.benchmark]
+    inputs = {"frames": training_frames(wildcards)}
+    if describer_needs_places(describer_of(wildcards)) and bench.truth.positions:
+        inputs["positions"] = [f"results/positions/{bench.name}/{t}/{bench.training['rate']}.parquet"
+                               for t in bench.training["traversals"]]
+    return inputs
+
+
+def fit_places_options(wildcards, input):
+    """``--places DEFINITION [--positions ...]`` for a describer whose fit learns from places."""
+    if not describer_needs_places(describer_of(wildcards)):
+        return ""
+    return options([("--places", str(BENCHMARKS[wildcards.benchmark].source)), ("--positions", input.get("positions"))])
+
+
 def adapter_inputs(wildcards):
     """The case; for a tiled adapter also its tile plan and, when the case has more than one tile,
     every tile, else the case's features (a case of one tile is computed by the match job itself)."""

@@ -4,7 +4,9 @@
 # reads hog's; each case side takes its frames' rows). An adapter that declares a fit stage is
 # fitted once per benchmark on its training data (placebench.adapters.fit) before it describes.
 # The tile plan of a case is a checkpoint: how many tiles there are is known only once the
-# case's frame tables exist.
+# case's frame tables exist. A describer whose fit learns which training frames show the same
+# place (fit_needs_places) is also given them: the training traversals' positions (ground truth by
+# position) or the frame tables' source frame numbers (frame-synchronised).
 # The functions these rules use are in common.smk.
 
 TILE_SIZE = config.get("tiles", {}).get("size", 4096)
@@ -20,12 +22,13 @@ wildcard_constraints:
 
 rule fit:
     input:
-        training_frames,
+        unpack(fit_inputs),
     output:
         directory("results/models/{benchmark}/{training}/{describer}"),
     params:
         cli=PLACEBENCH,
         spec=describer_of,
+        places=fit_places_options,
     threads: 2
     resources:
         mem_mb=4000,
@@ -35,7 +38,7 @@ rule fit:
     benchmark:
         "logs/benchmarks/models/{benchmark}/{training}/{describer}.tsv"
     shell:
-        "{params.cli} fit {params.spec:q} {input:q} --out {output:q} > {log:q} 2>&1"
+        "{params.cli} fit {params.spec:q} {input.frames:q} --out {output:q} {params.places} > {log:q} 2>&1"
 
 
 rule describe:
