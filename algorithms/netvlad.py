@@ -686,8 +686,9 @@ class NetVLADTriplet(NetVLAD):
     Generator of ``triplet_seed``, ``queries_per_step`` at a time, each adding
     :func:`triplet_ranking_loss` (its best-matching potential positive under the current layer).
     PCA-whitening is then learned from the fine-tuned layer's vectors of the training images.
-    Everything runs on the CPU with the threads, deterministic algorithms and seeds fixed: two fits
-    on the same images and places give byte-identical models.
+    Everything runs on the CPU with the threads, deterministic algorithms and seeds fixed, the
+    fine-tuning on one thread (its gradients' sums on two threads differed from one thread's in their
+    last bits): two fits on the same images and places give byte-identical models, on 1 or 2 threads.
     """
 
     name = "netvlad-triplet"
@@ -745,7 +746,8 @@ class NetVLADTriplet(NetVLAD):
         p = self.params
         queries, positives, negatives = triplets
         rng = np.random.default_rng(p.triplet_seed)
-        with deterministic_torch(p.threads, gradients=True) as torch:
+        # one thread, whatever ``threads``: with two, the gradients' sums differed in their last bits
+        with deterministic_torch(1, gradients=True) as torch:
             torch.manual_seed(p.triplet_seed)
             features = torch.cat([batch.clone() for batch in batches])  # normal tensors, not inference ones
             layer = [torch.nn.Parameter(torch.from_numpy(array.copy())) for array in self._layer]

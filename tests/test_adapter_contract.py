@@ -7,11 +7,21 @@ import pytest
 
 from placebench.adapters import DescriptorAdapter, DistanceAdapter, Matches, Matcher
 from placebench.adapters.registry import adapter_classes, make_adapter, output_name
-from placebench.adapters.testing import check_adapter, check_class
+from placebench.adapters.testing import check_adapter, check_class, check_fit
 
 
 @pytest.mark.parametrize("name", sorted(adapter_classes()))
 def test_registered_adapter_honours_contract(name, tmp_path, monkeypatch):
+    if name == "netvlad-triplet":
+        # netvlad's describe, compare and search (checked whole in the netvlad case; ~20 s here): only
+        # its own fit, given the kit's places, is checked again
+        from placebench.algorithms.netvlad import NetVLAD
+
+        cls = adapter_classes()[name]
+        assert all(getattr(cls, stage) is getattr(NetVLAD, stage) for stage in ("describe", "compare", "search"))
+        check_class(cls)
+        check_fit(cls)
+        return
     if name == "precomputed":  # descriptors made elsewhere: here, HOG's, stored for every image set
         from placebench.adapters.descriptors import write_descriptors
         from placebench.adapters.testing import contract_image_sets

@@ -9,7 +9,8 @@ Use it from a test suite::
 Each check raises ``AssertionError`` with a message saying what is wrong. A
 :class:`~placebench.adapters.DescriptorAdapter` has every stage it declares checked on its own
 (:func:`check_stages`): fit (:func:`check_fit`: deterministic, inputs unchanged, describe refused
-before it, its model restored by ``load_model``), describe (one row per image, each row depending
+before it, its model restored by ``load_model``; an adapter whose fit needs places is given
+:func:`training_places`), describe (one row per image, each row depending
 on its image alone), compare (float32 blocks equal to the blocks of the whole matrix) and its search.
 """
 
@@ -59,6 +60,7 @@ def check_class(cls: type[Matcher]) -> None:
             f"{cls.__name__}.search must be NearestSearch() or SequenceSearch(params), got {search!r}")
         if cls.fits:
             assert cls.fit is not DescriptorAdapter.fit, f"{cls.__name__} declares fits = True but does not implement fit()"
+        assert cls.fits or not cls.fit_needs_places, f"{cls.__name__} declares fit_needs_places without fits = True"
 
 
 def _unchanged(arrays: list[np.ndarray], copies: list[np.ndarray], stage: str) -> None:
@@ -84,6 +86,22 @@ def training_images(*, height: int, width: int, n: int = 24, colour: bool = Fals
     return synthetic_route(n, height=height, width=width, seed=7, colour=colour)
 
 
+def training_places(n: int):
+    """The places of the n :func:`training_images` (a route moving 4 pixels a frame): the frame
+    number, the next and previous frames potential positives, frames more than 3 away negatives."""
+    from placebench.adapters.places import TrainingPlaces
+
+    return TrainingPlaces(np.arange(n, dtype=np.float64)[:, None], positive_within=1, negative_beyond=3, unit="frames")
+
+
+def _fit(adapter: DescriptorAdapter, training: np.ndarray) -> None:
+    """``adapter.fit`` as the fit job calls it: with places only where the adapter needs them."""
+    if adapter.fit_needs_places:
+        adapter.fit(training, places=training_places(len(training)))
+    else:
+        adapter.fit(training)
+
+
 def check_fit(cls: type[DescriptorAdapter]) -> None:
     """The fit stage of the default variant of ``cls`` (which declares ``fits``):
 
@@ -107,13 +125,13 @@ def check_fit(cls: type[DescriptorAdapter]) -> None:
     copy = training.copy()
     fitted = cls()
     try:
-        fitted.fit(training)
+        _fit(fitted, training)
         model = _checked_model(fitted.fitted_model(), describer=cls.name)
     except Exception as exc:
         raise AssertionError(f"fit() or fitted_model() raised {type(exc).__name__}: {exc}") from exc
     _unchanged([training], [copy], "fit")
     again = cls()
-    again.fit(training.copy())
+    _fit(again, training.copy())
     second = again.fitted_model()
     assert sorted(second) == sorted(model) and all(np.array_equal(second[k], model[k]) for k in model), (
         "fit() is not deterministic: two fits on the same images give different models")
@@ -139,7 +157,7 @@ def check_stages(adapter: DescriptorAdapter, db: np.ndarray, query: np.ndarray) 
         training = training_images(height=height, width=width, colour=db.ndim == 4)
         copy = training.copy()
         try:
-            adapter.fit(training)
+            _fit(adapter, training)
         except Exception as exc:
             raise AssertionError(f"fit() raised {type(exc).__name__}: {exc}") from exc
         _unchanged([training], [copy], "fit")
