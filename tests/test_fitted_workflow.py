@@ -5,6 +5,8 @@ the report links them."""
 
 from __future__ import annotations
 
+import hashlib
+import json
 import re
 
 import numpy as np
@@ -17,6 +19,7 @@ from tile_helpers import MINI_BENCHMARK, executed_outputs, make_mini_project
 from workflow_helpers import snakemake
 
 from placebench.data.frametable import read_frame_table
+from placebench.data.gps import local_xy
 from placebench.errors import InputError
 from placebench.evaluation import metrics
 from placebench.evaluation.loops import loop_closure_proposals, loop_ground_truth
@@ -108,3 +111,36 @@ def test_a_fitted_loop_closure_adapter_never_learns_from_a_sequence_it_closes_lo
         # the same sequence closed by SAD, which learns nothing, is fine
         path.write_text(yaml.safe_dump({**BENCHMARK, "loop_closure": {**loops, "adapters": ["sad"]}}))
         assert load_benchmark(path).loop_sequences() == {"summer": ["summer"], "winter+dusk": ["winter", "dusk"]}
+
+
+def test_the_fit_job_of_netvlad_triplet_is_given_the_training_positions_and_records_them(embedded_mini_dataset,
+                                                                                         tmp_path):
+    benchmark = {**MINI_BENCHMARK, "adapters": ["sad", "netvlad-triplet"], "training": {"traversals": ["dusk"]}}
+    root = make_mini_project(tmp_path / "project", embedded_mini_dataset, tile_size=4096, benchmark=benchmark)
+    result = snakemake(root, "-p", "results/models/mini/dusk/netvlad-triplet")
+    output = result.stdout + result.stderr
+    assert result.returncode == 0, output[-3000:]
+    assert executed_outputs(output, "fit") == ["results/models/mini/dusk/netvlad-triplet"]
+    assert executed_outputs(output, "positions") == ["results/positions/mini/dusk/1fps.parquet"]
+    commands = [line for line in output.splitlines() if " fit netvlad-triplet " in line]
+    assert len(commands) == 1 and "--places benchmarks/mini.yaml --positions results/positions/mini/dusk/1fps.parquet" \
+        in commands[0], commands
+
+    # what supervised the fit, from the positions table: planar metres, pairs within 15 m and beyond 25 m
+    positions = root / "results" / "positions" / "mini" / "dusk" / "1fps.parquet"
+    frame = pd.read_parquet(positions)
+    placed = frame.dropna(subset=["lat_deg", "lon_deg"])
+    xy = np.column_stack(local_xy(frame["lat_deg"].to_numpy(), frame["lon_deg"].to_numpy(),
+                                  origin_deg=(placed["lat_deg"].iloc[0], placed["lon_deg"].iloc[0])))
+    distances = cdist(xy, xy)
+    np.fill_diagonal(distances, np.inf)
+    queries = int(np.sum((distances <= 15).any(axis=1) & (np.where(np.isinf(distances), 0, distances) > 25).any(axis=1)))
+    assert 0 < queries < len(frame)
+    record = json.loads((root / "results" / "models" / "mini" / "dusk" / "netvlad-triplet" / "model.json").read_text())
+    assert record["training"][0]["frames"] == "results/frames/mini/dusk/1fps-src224-224-rgb.parquet"
+    assert record["places"] == {
+        "definition": "benchmarks/mini.yaml", "ground_truth": {"kind": "position", "radius_m": 15, "max_gap_s": 3},
+        "from": [{"positions": "results/positions/mini/dusk/1fps.parquet",
+                  "sha256": hashlib.sha256(positions.read_bytes()).hexdigest()}],
+        "unit": "m", "positive_within": 15.0, "negative_beyond": 25.0, "n_frames": len(frame),
+        "n_placed": len(placed), "triplets": queries}
