@@ -21,6 +21,7 @@ protocols:
   left-right:
     kind: season_pairs
     pairs: [[day_left, day_right]]
-adapters: [seqslam, sad, hog, seq(sad), seq(hog), bow, bow-k10000, vlad, vlad-k16, netvlad, seq(netvlad)]
+adapters: [seqslam, sad, hog, seq(sad), seq(hog), bow, bow-k10000, vlad, vlad-k16, netvlad, seq(netvlad),
+           netvlad-triplet]
 # pictures of a few correct and wrong matches of the day-night pair
 examples: {adapters: [netvlad, hog], queries: 4}
