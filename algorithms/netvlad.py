@@ -18,6 +18,11 @@ the training images, alpha from the same features (the nearest centroid's assign
 times the second's on average), and the PCA-whitening from the training images' NetVLAD vectors.
 Images are compared by squared Euclidean distance.
 
+The ``netvlad-triplet`` variant (:class:`NetVLADTriplet`) then fine-tunes the pooling layer, on the
+frozen backbone's features, with the weakly supervised triplet ranking loss of Arandjelović et al.
+2016 on the training frames' places (:class:`placebench.adapters.places.TrainingPlaces`, from the
+benchmark's ground truth), before it learns the PCA-whitening.
+
 The network runs in float32 on the CPU in eval mode, with a fixed number of threads (2; on this
 machine 1 and 2 threads gave byte-identical features, but the count stays fixed as oneDNN may
 choose kernels by it) and torch's deterministic algorithms; k-means and PCA run in float64 numpy
