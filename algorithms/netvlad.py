@@ -23,9 +23,10 @@ frozen backbone's features, with the weakly supervised triplet ranking loss of A
 2016 on the training frames' places (:class:`placebench.adapters.places.TrainingPlaces`, from the
 benchmark's ground truth), before it learns the PCA-whitening.
 
-The network runs in float32 on the CPU in eval mode, with a fixed number of threads (2; on this
-machine 1 and 2 threads gave byte-identical features, but the count stays fixed as oneDNN may
-choose kernels by it) and torch's deterministic algorithms; k-means and PCA run in float64 numpy
+The network runs in float32 on the CPU in eval mode, with a fixed number of threads (2: oneDNN
+chooses its kernels by the threads and the batch, and on this machine 1 and 2 threads at 8 images
+a batch gave features that differ in their last bits for some image sizes) and torch's
+deterministic algorithms; k-means and PCA run in float64 numpy
 with an explicit seed. The same images give byte-identical features and models, run to run. A row
 may differ in its last bit with the batch its image was described in (the kernels depend on the
 batch size), which the contract's per-image check allows.
@@ -694,7 +695,8 @@ class NetVLADTriplet(NetVLAD):
     PCA-whitening is then learned from the fine-tuned layer's vectors of the training images.
     Everything runs on the CPU with the threads, deterministic algorithms and seeds fixed, the
     fine-tuning on one thread (its gradients' sums on two threads differed from one thread's in their
-    last bits): two fits on the same images and places give byte-identical models, on 1 or 2 threads.
+    last bits): two fits on the same images and places with the same ``threads`` give byte-identical
+    models.
     """
 
     name = "netvlad-triplet"
