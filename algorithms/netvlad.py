@@ -23,7 +23,7 @@ frozen backbone's features, with the weakly supervised triplet ranking loss of A
 2016 on the training frames' places (:class:`placebench.adapters.places.TrainingPlaces`, from the
 benchmark's ground truth), before it learns the PCA-whitening.
 
-The network runs in float32 on the CPU in eval mode, with a fixed number of threads (2: oneDNN
+The network runs in float32 on the CPU in eval mode, with a fixed number of threads (1: oneDNN
 chooses its kernels by the threads and the batch, and on this machine 1 and 2 threads at 8 images
 a batch gave features that differ in their last bits for some image sizes) and torch's
 deterministic algorithms; k-means and PCA run in float64 numpy
@@ -81,8 +81,9 @@ class NetVLADParams:
     """Lloyd iterations of k-means (fewer if the assignment stops changing)."""
     seed: int = 0
     """Seed of the k-means sample and initialisation."""
-    threads: int = 2
-    """torch intra-op threads; fixed, as the float results depend on it."""
+    threads: int = 1
+    """torch intra-op threads; fixed, as the float results depend on it (1: the workflow's describe
+    and fit jobs take one CPU each and run side by side)."""
     batch: int = 8
     """Images per forward pass (8: the activations of a batch of 224x126 images stay small enough
     for the allocator to reuse their memory; larger batches page-fault on every pass and run slower)."""

@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from placebench.errors import AdapterError, InputError
-from placebench.stages import add_stage_commands, run_stage
+from placebench.stages import add_stage_commands, limit_threads, run_stage
 
 if TYPE_CHECKING:
     from placebench.adapters import Matcher, Matches
@@ -190,12 +190,16 @@ def add_describe_parser(commands) -> None:
                                "of another width are cut at the same places, scaled")
     describe.add_argument("--model", type=Path, metavar="MODEL_DIR",
                           help="the model the adapter's fit job wrote (for an adapter that declares a fit stage)")
+    describe.add_argument("--threads", type=int, metavar="N",
+                          help="threads of BLAS, OpenMP and OpenCV (default: theirs); an adapter whose results depend "
+                               "on its thread count fixes that count in its parameters")
     describe.add_argument("--select", metavar="BY:STEP:RESIDUES",
                           help="describe each --window over these frames only: the rows whose frame index (by=frame) "
                                "or position (by=position) modulo STEP is one of the comma-separated RESIDUES")
 
 
 def run_describe(args: argparse.Namespace) -> int:
+    limit_threads(args.threads)
     from placebench.adapters.features import FrameSelection, describe_frames
 
     sides = [(Path(side), [w for w in windows.split(",") if w]) for side, windows in args.side]
@@ -230,9 +234,13 @@ def add_fit_parser(commands) -> None:
                           "the frame tables' source frame numbers)")
     fit.add_argument("--positions", type=Path, nargs="+", default=[], metavar="POSITIONS",
                      help="the positions tables of the TRAINING frames, in the same order (ground truth by position)")
+    fit.add_argument("--threads", type=int, metavar="N",
+                     help="threads of BLAS, OpenMP and OpenCV (default: theirs); an adapter whose results depend on "
+                          "its thread count fixes that count in its parameters")
 
 
 def run_fit(args: argparse.Namespace) -> int:
+    limit_threads(args.threads)
     from placebench.adapters.fit import fit_adapter
 
     fit_adapter(args.adapter, args.training, out=args.out, places_from=args.places, positions=args.positions)

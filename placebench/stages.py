@@ -279,14 +279,25 @@ def _adapter(commands) -> None:
                         help="threads of the compare and search (PLACEBENCH_THREADS; default: every CPU)")
 
 
-def _run_adapter(args) -> str:
-    if args.threads is not None:  # before numpy is imported, for its BLAS too
-        if args.threads < 1:
-            from placebench.cli import CommandError
+#: What reads a process's thread count: placebench's kernels, BLAS, OpenMP and OpenCV.
+THREAD_VARIABLES = ("PLACEBENCH_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "OPENCV_FOR_THREADS_NUM")
 
-            raise CommandError(f"--threads must be at least 1, got {args.threads}")
-        for name in ("PLACEBENCH_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
-            os.environ[name] = str(args.threads)
+
+def limit_threads(threads: int | None) -> None:
+    """Let this process's libraries use ``threads`` threads (None: leave them be). Call it before
+    numpy and OpenCV are imported: they read the count when they load."""
+    if threads is None:
+        return
+    if threads < 1:
+        from placebench.cli import CommandError
+
+        raise CommandError(f"--threads must be at least 1, got {threads}")
+    for name in THREAD_VARIABLES:
+        os.environ[name] = str(threads)
+
+
+def _run_adapter(args) -> str:
+    limit_threads(args.threads)
     from placebench.adapters.tiles import parse_view_argument
     from placebench.adapters.run import run_adapter
 

@@ -29,7 +29,7 @@ rule fit:
         cli=PLACEBENCH,
         spec=describer_of,
         places=fit_places_options,
-    threads: 2
+    threads: 1
     resources:
         mem_mb=4000,
         runtime=60,
@@ -38,9 +38,12 @@ rule fit:
     benchmark:
         "logs/benchmarks/models/{benchmark}/{training}/{describer}.tsv"
     shell:
-        "{params.cli} fit {params.spec:q} {input.frames:q} --out {output:q} {params.places} > {log:q} 2>&1"
+        "{params.cli} fit {params.spec:q} {input.frames:q} --out {output:q} {params.places} --threads {threads}"
+        " > {log:q} 2>&1"
 
 
+# Fit and describe jobs take one CPU each: a run has many of them (traversals x describers) and
+# runs them side by side, which keeps the CPUs busier than one job's threads do.
 rule describe:
     input:
         unpack(describe_inputs),
@@ -51,7 +54,7 @@ rule describe:
         spec=describer_of,
         windows=describe_arguments,
         model=model_argument,
-    threads: 2
+    threads: 1
     resources:
         mem_mb=2000,
         runtime=30,
@@ -61,7 +64,7 @@ rule describe:
         "logs/benchmarks/features/{benchmark}/{traversal}/{rate}/{describer}.tsv"
     shell:
         "{params.cli} describe {params.spec:q} {input.frames:q} --out {output:q} {params.windows} {params.model}"
-        " > {log:q} 2>&1"
+        " --threads {threads} > {log:q} 2>&1"
 
 
 checkpoint tile_plan:
