@@ -270,3 +270,25 @@ def test_trained_on_names_the_training_traversals_and_frame_counts_of_every_fitt
     with pytest.raises(InputError, match="is not a fitted model's provenance") as raised:
         read_models([tmp_path / "broken"])
     assert str(tmp_path / "broken" / "model.json") in str(raised.value)
+
+
+def test_learned_against_handmade_names_every_case_where_a_learned_descriptor_does_not_win():
+    from placebench.reporting.paper import learned_against_handmade, learned_summary
+
+    r1 = {("seasons", "a-b"): {"netvlad": 0.80, "sad": 0.40, "hog": 0.50},
+          ("seasons", "b-a"): {"netvlad": 0.50, "sad": 0.30, "hog": 0.50},   # a tie is not a win
+          ("alternate", "a-o1of2"): {"netvlad": 0.20, "sad": 0.60, "hog": 0.10},
+          ("alternate", "a-o1of3"): {"sad": 0.60, "hog": 0.10}}               # no figure of netvlad
+    rows = [{"protocol": p, "pair": pair, "adapter": a, "view": view, "recall_at_1": v if view == FULL else 1.0}
+            for (p, pair), found in r1.items() for a, v in found.items() for view in (FULL, OFFSET40)]
+    table = learned_against_handmade(pd.DataFrame(rows), learned=["netvlad"], handmade=["sad", "hog"],
+                                     cases=list(r1))
+    assert table[["protocol", "pair", "R@1", "best hand-made", "its R@1", "beats every hand-made",
+                  "not beaten by it"]].values.tolist() == [
+        ["seasons", "a-b", 0.80, "hog", 0.50, True, ""],
+        ["seasons", "b-a", 0.50, "hog", 0.50, False, "hog"],
+        ["alternate", "a-o1of2", 0.20, "sad", 0.60, False, "sad"],
+    ]
+    assert learned_summary(table, labels={"netvlad": "NetVLAD"}) == (
+        "NetVLAD has a higher R@1 than every hand-made descriptor on 1 of 3 cases; it does not on seasons/b-a "
+        "(0.500, not above hog); alternate/a-o1of2 (0.200, not above sad).")

@@ -227,3 +227,69 @@ def trained_on(bench, models: Mapping[str, dict], *, labels: Mapping[str, str]) 
             + ("no query traversal was used for training." if not overlap else
                f"the training traversal(s) {', '.join(overlap)} ARE queried by a case."))
     return pd.DataFrame(rows), text
+
+
+def learned_and_handmade(bench) -> tuple[list[str], list[str]]:
+    """(the single-image adapter variants that learn from training data, those that do not), in
+    the definition's order."""
+    from placebench.adapters.registry import make_adapter
+
+    single = [spec for spec in bench.adapters if is_single_image(spec)]
+    learned = [spec for spec in single if make_adapter(spec).fits]
+    return learned, [spec for spec in single if spec not in learned]
+
+
+def learned_against_handmade(metrics: pd.DataFrame, *, learned: list[str], handmade: list[str],
+                             cases: list[tuple[str, str]], view: str = FULL) -> pd.DataFrame:
+    """Where each learned descriptor does and does not beat the hand-made ones, by R@1 on ``view``.
+
+    Parameters
+    ----------
+    metrics : one row per (protocol, pair, adapter, view) with ``recall_at_1``.
+    learned, handmade : adapter variants (:func:`learned_and_handmade`).
+    cases : (protocol, pair) of every case, in the table's order.
+
+    Returns
+    -------
+    One row per case and learned variant that has a figure there: ``protocol``, ``pair``,
+    ``learned`` (the variant), ``R@1``, ``best hand-made`` (the hand-made variant with the highest
+    R@1, the first listed on a tie), ``its R@1``, ``beats every hand-made`` (True where the learned
+    R@1 is strictly higher than every hand-made one with a figure) and ``not beaten by it`` (the
+    hand-made variants whose R@1 it does not exceed, comma-separated).
+    """
+    from placebench.adapters.registry import output_name
+
+    rows = metrics[metrics["view"] == view]
+    value = {(r.protocol, r.pair, r.adapter): float(r.recall_at_1) for r in rows.itertuples()
+             if not pd.isna(r.recall_at_1)}
+    entries = []
+    for protocol, pair in cases:
+        others = [(spec, value[(protocol, pair, output_name(spec))]) for spec in handmade
+                  if (protocol, pair, output_name(spec)) in value]
+        for spec in learned:
+            mine = value.get((protocol, pair, output_name(spec)))
+            if mine is None or not others:
+                continue
+            best = max(others, key=lambda item: item[1])  # max keeps the first on a tie
+            unbeaten = [other for other, theirs in others if mine <= theirs]
+            entries.append({"protocol": protocol, "pair": pair, "learned": spec, "R@1": mine,
+                            "best hand-made": best[0], "its R@1": best[1], "beats every hand-made": not unbeaten,
+                            "not beaten by it": ", ".join(unbeaten)})
+    return pd.DataFrame(entries, columns=["protocol", "pair", "learned", "R@1", "best hand-made", "its R@1",
+                                          "beats every hand-made", "not beaten by it"])
+
+
+def learned_summary(table: pd.DataFrame, *, labels: Mapping[str, str]) -> str:
+    """Per learned variant, on how many cases it beats every hand-made descriptor and which cases it does not."""
+    sentences = []
+    for spec, rows in table.groupby("learned", sort=False):
+        losing = rows[~rows["beats every hand-made"]]
+        sentence = (f"{labels.get(spec, spec)} has a higher R@1 than every hand-made descriptor on "
+                    f"{len(rows) - len(losing)} of {len(rows)} cases")
+        if len(losing):
+            sentence += "; it does not on " + "; ".join(
+                f"{r['protocol']}/{r['pair']} ({r['R@1']:.3f}, not above "
+                f"{', '.join(labels.get(name, name) for name in r['not beaten by it'].split(', '))})"
+                for r in losing.to_dict("records"))
+        sentences.append(sentence + ".")
+    return " ".join(sentences)

@@ -591,8 +591,36 @@ def _table2_sections(bench: Benchmark, metrics: pd.DataFrame, *, intervals: Inte
                    "per pair, as the paper takes the best result across descriptor sizes; the cell names the variant. "
                    if several else "")
                 + interval_note)
+        if table["percent"].isna().any():
+            text += (" n/a: no variant of the method has a figure there; top-1 within D is undefined where the "
+                     "ground truth names no single correct match for any query (ground truth given as explicit "
+                     "pairs) or where the view did not run.")
         sections.append(Section(f"Table 2 layout: {name}", text.strip(), table=table2_display(table)))
     return sections
+
+
+def _learned_section(bench: Benchmark, metrics: pd.DataFrame, *, labels: dict[str, str], out_dir: Path) -> list[Section]:
+    """Where each learned descriptor does not beat the hand-made ones (R@1, full images, every case),
+    its table written to :data:`PAPER_TABLES`."""
+    from placebench.pipeline import write_table
+    from placebench.reporting.paper import learned_against_handmade, learned_and_handmade, learned_summary
+
+    learned, handmade = learned_and_handmade(bench)
+    if not learned or not handmade:
+        return []
+    cases = list(dict.fromkeys((case.protocol, case.pair) for case in bench.cases()))
+    table = learned_against_handmade(metrics, learned=learned, handmade=handmade, cases=cases)
+    write_table(table, out_dir / PAPER_TABLES / "learned.parquet")
+    text = (f"R@1 on the full images of every case: each descriptor learned from the training data "
+            f"({', '.join(labels.get(s, s) for s in learned)}) against the hand-made ones "
+            f"({', '.join(labels.get(s, s) for s in handmade)}), which learn nothing. "
+            + (learned_summary(table, labels=labels) if len(table) else "No case has figures of both."))
+    shown = table.assign(**{"learned": [labels.get(s, s) for s in table["learned"]],
+                            "best hand-made": [labels.get(s, s) for s in table["best hand-made"]],
+                            "beats every hand-made": ["yes" if b else "no" for b in table["beats every hand-made"]],
+                            "not beaten by it": [", ".join(labels.get(n, n) for n in names.split(", ") if n)
+                                                 for names in table["not beaten by it"]]})
+    return [Section("Learned against hand-made descriptors", text, table=_display(shown))]
 
 
 def _table3_sections(bench: Benchmark, metrics: pd.DataFrame, *, intervals: Intervals | None, labels: dict[str, str],
@@ -761,6 +789,7 @@ def render_report(bench: Benchmark, metrics: pd.DataFrame, curves: pd.DataFrame,
             write_table(table, out_dir / PROTOCOL_TABLES / f"{name}.parquet")
     sections += _table3_sections(bench, metrics, intervals=intervals, labels=labels, source_fps=source_fps,
                                  interval_note=interval_note, out_dir=out_dir)
+    sections += _learned_section(bench, metrics, labels=labels, out_dir=out_dir)
     if loops is not None and not loops.empty:
         sections.append(_loop_section(bench, loops))
     sections.extend(_examples_section(bench))
