@@ -112,8 +112,11 @@ def test_cluster_runs_a_batch_job_on_its_node_with_the_requested_memory(slurm_cl
 # -- the workflow under SLURM ----------------------------------------------------------------------
 
 SUBMITTED = re.compile(r"Job (\d+) has been submitted with SLURM jobid (\d+) \(log: (\S+)\)")
-SLURM_BENCHMARK = {**MINI_BENCHMARK, "protocols": {"seasons": MINI_BENCHMARK["protocols"]["seasons"]}}
-#: 30 x 30 frames in 16-frame tiles: 2 x 2 tiles for each of the two adapters.
+#: The mini benchmark's season pair with SeqSLAM alone: each level of the workflow's graph is a round
+#: of SLURM jobs and status checks, so the test runs as few as show the workflow on the cluster.
+SLURM_BENCHMARK = {**MINI_BENCHMARK, "protocols": {"seasons": MINI_BENCHMARK["protocols"]["seasons"]},
+                   "adapters": ["seqslam"]}
+#: 30 x 30 frames in 16-frame tiles: 2 x 2 tiles.
 SLURM_TILE_SIZE = 16
 SLURM_LIMIT_S = 600
 
@@ -132,7 +135,7 @@ def test_workflow_on_slurm_gives_the_local_tables_and_really_runs_on_slurm(slurm
     started = time.monotonic()
     slurm_run = run_snakemake(
         cluster, "all", "--profile", str(ROOT / "profiles" / "slurm"),
-        "--slurm-init-seconds-before-status-checks", "2",
+        "--slurm-init-seconds-before-status-checks", "9",  # a job takes 6 to 7 s here; a check that finds none finished waits 10 s more
         "--set-threads", "tile=1",  # the test node has 2 CPUs: one-CPU tile jobs run two at a time
         prefix=("timeout", "-k", "10", str(SLURM_LIMIT_S)), timeout_s=SLURM_LIMIT_S,
     )
@@ -155,7 +158,7 @@ def test_workflow_on_slurm_gives_the_local_tables_and_really_runs_on_slurm(slurm
         assert record["NodeList"] == "localhost" and Path(record["WorkDir"]) == cluster
         assert f"_job_complete: JobId={job_id} done" in log
         rules.append(record["Comment"].split("_wildcards_")[0].removeprefix("rule_"))
-    assert rules.count("tile") == 2 * 4
+    assert rules.count("tile") == 4
     assert {"tile_plan", "evaluate", "frames", "report"} <= set(rules)
     assert "adapter_mini_seasons" in rules  # one adapter rule per benchmark and protocol
-    assert len(executed_outputs(local_run.stderr, "tile")) == 2 * 4  # the local run used the same tiles
+    assert len(executed_outputs(local_run.stderr, "tile")) == 4  # the local run used the same tiles

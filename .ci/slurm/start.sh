@@ -99,6 +99,9 @@ TaskPlugin=task/none
 JobAcctGatherType=jobacct_gather/none
 AccountingStorageType=accounting_storage/none
 SchedulerType=sched/backfill
+# A job submitted right after others finished starts at once, not at the next scheduling pass
+# (2 s apart by default): the tests' jobs are short and many.
+SchedulerParameters=sched_min_interval=100000
 SelectType=select/cons_tres
 SelectTypeParameters=CR_Core_Memory
 DefMemPerCPU=1000
