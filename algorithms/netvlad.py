@@ -84,9 +84,10 @@ class NetVLADParams:
     threads: int = 1
     """torch intra-op threads; fixed, as the float results depend on it (1: the workflow's describe
     and fit jobs take one CPU each and run side by side)."""
-    batch: int = 8
-    """Images per forward pass (8: the activations of a batch of 224x126 images stay small enough
-    for the allocator to reuse their memory; larger batches page-fault on every pass and run slower)."""
+    batch: int = 4
+    """Images per forward pass (4: the activations of a batch of 224x126 images stay small enough
+    for the allocator to reuse their memory; on one thread, batches of 8 to 32 page-faulted on every
+    pass and ran 15 to 30 % slower)."""
     checkpoint: str | None = None
     """A pytorch-NetVLAD VGG-16 checkpoint file (encoder and pooling layer) instead of k-means on
     EfficientNet-Lite0 features."""

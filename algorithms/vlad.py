@@ -102,12 +102,15 @@ def nearest_centre(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
 
 def sums_by_label(values: np.ndarray, labels: np.ndarray, k: int) -> np.ndarray:
     """Sum of the rows of ``values`` (n, D) with each label 0..k-1, float64 (k, D), in row order."""
-    order = np.argsort(labels, kind="stable")
-    present, starts = np.unique(labels[order], return_index=True)
     sums = np.zeros((k, values.shape[1]), np.float64)
-    if len(order):
-        sums[present] = np.add.reduceat(values[order], starts, axis=0, dtype=np.float64)
+    np.add.at(sums, labels, np.asarray(values, np.float64))
     return sums
+
+
+def _squared_distances(points: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """Squared Euclidean distance of each row of ``points`` (n, D) to ``centre`` (D,), float64 (n,)."""
+    difference = points - centre
+    return np.einsum("ij,ij->i", difference, difference)
 
 
 def kmeans(points: np.ndarray, k: int, *, iterations: int, rng: np.random.Generator) -> np.ndarray:
@@ -118,13 +121,13 @@ def kmeans(points: np.ndarray, k: int, *, iterations: int, rng: np.random.Genera
     single = points.astype(np.float32)
     points = points.astype(np.float64)
     chosen = [int(rng.integers(len(points)))]
-    nearest = ((points - points[chosen[0]]) ** 2).sum(axis=1)
+    nearest = _squared_distances(points, points[chosen[0]])
     for _ in range(1, k):
         if nearest.sum() <= 0:  # fewer distinct points than k: repeat the first
             chosen.append(chosen[0])
             continue
         chosen.append(int(rng.choice(len(points), p=nearest / nearest.sum())))
-        nearest = np.minimum(nearest, ((points - points[chosen[-1]]) ** 2).sum(axis=1))
+        nearest = np.minimum(nearest, _squared_distances(points, points[chosen[-1]]))
     centres = points[chosen].copy()
     labels = None
     for _ in range(iterations):
