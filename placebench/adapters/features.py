@@ -165,13 +165,10 @@ def _pixels_digest(images: np.ndarray) -> str:
 
 def frame_indices(path: str | Path) -> np.ndarray:
     """The ``frame_index`` column of a frame table, int64 (N,), without reading its pixels."""
-    import pyarrow.parquet as pq
-
-    from placebench.data.frametable import numeric_column
+    from placebench.data.frametable import numeric_column, read_parquet_table
 
     try:
-        with pq.ParquetFile(path) as handle:  # not pq.read_table: its dataset module imports pandas
-            return numeric_column(handle.read(columns=["frame_index"]), "frame_index").astype(np.int64)
+        return numeric_column(read_parquet_table(path, columns=["frame_index"]), "frame_index").astype(np.int64)
     except (OSError, ValueError, KeyError) as exc:
         raise InputError(path, f"not a readable frame table ({exc})") from exc
 def side_windows(side: str, *, views: Sequence[str | View], width: int) -> list[str]:

@@ -131,6 +131,13 @@ def write_frame_table(table: FrameTable, path: str | Path) -> None:
 _NUMPY_TYPES = {"int64": np.int64, "int32": np.int32, "double": np.float64, "float": np.float32}
 
 
+def read_parquet_table(path: str | Path, *, columns: list[str] | None = None):
+    """The pyarrow Table of the Parquet file ``path`` (only ``columns``, if given). Not
+    ``pq.read_table``: its dataset module imports pandas (see :func:`numeric_column`)."""
+    with pq.ParquetFile(path) as handle:
+        return handle.read(columns=columns)
+
+
 def numeric_column(table, name: str) -> np.ndarray:
     """Column ``name`` of ``table``, numbers without nulls, as a new numpy array (N,).
 
@@ -168,8 +175,7 @@ def read_frame_table(path: str | Path) -> FrameTable:
     """Read a frame table written by :func:`write_frame_table`."""
     path = Path(path)
     try:
-        with pq.ParquetFile(path) as handle:  # not pq.read_table: its dataset module imports pandas
-            arrow = handle.read()
+        arrow = read_parquet_table(path)
     except (OSError, pa.ArrowInvalid) as exc:
         raise InputError(path, f"not a readable frame table ({exc})") from exc
     raw_meta = (arrow.schema.metadata or {}).get(METADATA_KEY)

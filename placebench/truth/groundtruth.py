@@ -34,7 +34,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from placebench.atomic import atomic_path
-from placebench.data.frametable import numeric_column
+from placebench.data.frametable import numeric_column, read_parquet_table
 from placebench.errors import InputError
 
 METADATA_KEY = b"placebench"
@@ -361,8 +361,7 @@ def read_ground_truth(path: str | Path) -> GroundTruth:
     if not path.is_file():
         raise InputError(path, "no such ground-truth file")
     try:
-        with pq.ParquetFile(path) as handle:  # not pq.read_table: its dataset module imports pandas
-            table = handle.read()
+        table = read_parquet_table(path)
     except (OSError, pa.ArrowInvalid) as exc:
         raise InputError(path, f"not a readable ground-truth file ({exc})") from exc
     raw = (table.schema.metadata or {}).get(METADATA_KEY)
